@@ -53,14 +53,21 @@ for k in ${ranks//,/ }; do
     for size in ${sizes//,/ }; do
         for interval in ${intervals//,/ }; do
             log=$work/run-$k-$size-$interval.log
-            mpirun $root_flag --oversubscribe "${bind[@]}" -np "$k" "$bin" render --cluster \
-                --resolution "$size" --time "$time" --snapshot-interval-ms "$interval" \
-                --no-png --no-checkpoint -o "$work/out.exr" >"$log" 2>&1 || {
-                echo "cluster-experiment: mpirun -np $k failed; see below" >&2
-                cat "$log" >&2
-                exit 1
-            }
-            rendered=$(grep '^rendered ' "$log")
+            # mpirun's output forwarding has been seen to drop rank 0's last stdout line
+            # (about one run in twenty): such a run is repeated, and says so.
+            rendered=""
+            for attempt in 1 2 3; do
+                mpirun $root_flag --oversubscribe "${bind[@]}" -np "$k" "$bin" render --cluster \
+                    --resolution "$size" --time "$time" --snapshot-interval-ms "$interval" \
+                    --no-png --no-checkpoint -o "$work/out.exr" >"$log" 2>&1 || {
+                    echo "cluster-experiment: mpirun -np $k failed; see below" >&2
+                    cat "$log" >&2
+                    exit 1
+                }
+                rendered=$(grep '^rendered ' "$log") && break
+                echo "cluster-experiment: mpirun -np $k, $size: no summary line (attempt $attempt); again" >&2
+            done
+            [ -n "$rendered" ] || { cat "$log" >&2; exit 1; }
             phases=$(echo "$rendered" | sed -n 's/^rendered [^:]*: \([0-9]*\) phases.*/\1/p')
             rate=$(echo "$rendered" | sed -n 's/.*(\([0-9.]*\) \([kMG]*\)rays\/s).*/\1 \2/p')
             rays=$(si ${rate% *} "${rate#* }")

@@ -313,3 +313,18 @@ fn missing_and_unknown_scene_files_exit_2_naming_them() {
     );
     expect_bad_input(&dir, &[arg(&dark)], &dark, None, "no light");
 }
+
+#[test]
+fn malformed_durations_exit_2_naming_their_flag() {
+    let dir = TempDir::new("durations");
+    let obj = obj_scene(&dir, "f 1 3 4\n");
+    for flag in ["--time", "--checkpoint-every", "--merge-every"] {
+        for value in ["soon", "-3s", "1e30h"] {
+            let flag_arg = format!("{flag}={value}");
+            let (code, text) = render(&dir, &[arg(&obj), &flag_arg]);
+            assert!(!text.contains("panicked at"), "{text}");
+            assert_eq!(code, Some(2), "{flag_arg}: {text}");
+            assert!(text.contains(flag), "{flag_arg}: {text}");
+        }
+    }
+}

@@ -150,6 +150,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
             cluster: false,
             no_checkpoint: true,
             checkpoint_every: "60s".into(),
+            merge_every: "500ms".into(),
             resume: None,
         };
         let plan = machine

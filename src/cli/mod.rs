@@ -182,6 +182,11 @@ pub struct RenderArgs {
     pub no_checkpoint: bool,
     #[arg(long, default_value = "60s")]
     pub checkpoint_every: String,
+    /// How often the coordinator merges the workers' snapshots (at least 50ms). Each merge
+    /// reads every node's snapshot: raise it for many nodes at high resolution (see the
+    /// README's merge overhead model).
+    #[arg(long, default_value = "500ms")]
+    pub merge_every: String,
     /// Run as one rank of an MPI job (`mpirun -np K imphoton render --cluster …`; needs the
     /// `mpi` feature): one rank per NUMA node, rank 0 coordinates.
     #[arg(long)]

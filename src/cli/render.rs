@@ -24,6 +24,7 @@ pub(super) struct Prepared {
     pub resolution: [u32; 2],
     pub checkpoint: Option<std::path::PathBuf>,
     pub checkpoint_every: Duration,
+    pub merge_every: Duration,
     pub resume: Option<Continuation>,
 }
 
@@ -175,6 +176,9 @@ pub(super) fn prepare(args: &RenderArgs, nodes: u32) -> Result<Prepared, CliErro
         .with("seed", job.seed);
     let checkpoint_every = parse_duration(&args.checkpoint_every)
         .map_err(|e| CliError::input(format!("--checkpoint-every: {e}")))?;
+    let merge_every = parse_duration(&args.merge_every)
+        .map_err(|e| CliError::input(format!("--merge-every: {e}")))?
+        .max(Duration::from_millis(50));
     let checkpoint = if args.no_checkpoint {
         None
     } else {
@@ -229,6 +233,7 @@ pub(super) fn prepare(args: &RenderArgs, nodes: u32) -> Result<Prepared, CliErro
         resolution: desc.camera.resolution,
         checkpoint,
         checkpoint_every,
+        merge_every,
         resume,
     })
 }
@@ -412,7 +417,7 @@ impl Prepared {
             out: args.out.clone(),
             png: !args.no_png,
             write_every: Some(Duration::from_secs(30)),
-            merge_every: Duration::from_millis(500),
+            merge_every: self.merge_every,
             respawn: args.respawn,
             metadata: self.metadata,
             keep_segments: args.keep_segments,
