@@ -126,6 +126,28 @@ pub fn channel_bias(image: &RgbImage, reference: &RgbImage) -> Result<[f64; 3], 
     Ok([0, 1, 2].map(|c| sx[c] / sr[c] - 1.0))
 }
 
+/// How concentrated the squared error of a per-pixel error image (from [`per_pixel_error`]
+/// with an RMS metric) is: for each fraction `f`, the share of the total squared error held
+/// by the worst `f` of the pixels. Biased edges show up as a few pixels holding much of it;
+/// noise spread evenly gives shares close to the fractions.
+pub fn error_concentration(per_pixel: &[f32], fractions: &[f64]) -> Vec<f64> {
+    let mut squares: Vec<f64> = per_pixel.iter().map(|&e| (e as f64).powi(2)).collect();
+    squares.sort_by(|a, b| b.total_cmp(a));
+    let total: f64 = squares.iter().sum();
+    fractions
+        .iter()
+        .map(|&f| {
+            let count =
+                ((f.clamp(0.0, 1.0) * squares.len() as f64).round() as usize).min(squares.len());
+            if total > 0.0 {
+                squares[..count].iter().sum::<f64>() / total
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -160,5 +182,21 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    #[test]
+    fn error_concentration_finds_the_few_pixels_holding_the_error() {
+        let even = vec![0.5f32; 100];
+        let shares = error_concentration(&even, &[0.01, 0.1, 1.0]);
+        for (share, want) in shares.iter().zip([0.01, 0.1, 1.0]) {
+            assert!((share - want).abs() < 1e-12, "{share} vs {want}");
+        }
+        // One pixel with error 3 among 99 with error 0.1: it holds 9 / (9 + 0.99).
+        let mut edge = vec![0.1f32; 100];
+        edge[37] = 3.0;
+        let shares = error_concentration(&edge, &[0.01]);
+        let want = 9.0 / (9.0 + 99.0 * 0.01);
+        assert!((shares[0] - want).abs() < 1e-6, "{} vs {want}", shares[0]);
+        assert_eq!(error_concentration(&[0.0; 4], &[0.5]), vec![0.0]);
     }
 }

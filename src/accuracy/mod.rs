@@ -13,5 +13,6 @@ pub use estimate::{
 };
 pub use halting::{ConvergenceFit, error_bound, normal_quantile};
 pub use metrics::{
-    ImageError as MetricInputError, Metric, channel_bias, image_error, per_pixel_error,
+    ImageError as MetricInputError, Metric, channel_bias, error_concentration, image_error,
+    per_pixel_error,
 };

@@ -1,7 +1,7 @@
 //! `imphoton diff A.exr REF.exr`: image error against a reference, and an error image.
 
 use super::CliError;
-use crate::accuracy::{Metric, channel_bias, image_error, per_pixel_error};
+use crate::accuracy::{Metric, channel_bias, error_concentration, image_error, per_pixel_error};
 use crate::film::{ImageMetadata, RgbImage, read_exr_rgb, write_exr};
 use clap::Args;
 use std::path::PathBuf;
@@ -35,6 +35,14 @@ pub fn run(args: &DiffArgs) -> Result<(), CliError> {
         bias[0],
         bias[1],
         bias[2]
+    );
+    let relative = per_pixel_error(&image, &reference, Metric::Relrmse).map_err(CliError::input)?;
+    let shares = error_concentration(&relative, &[0.01, 0.05, 0.25]);
+    say!(
+        "the worst 1% / 5% / 25% of pixels hold {:.1}% / {:.1}% / {:.1}% of the squared relative error",
+        100.0 * shares[0],
+        100.0 * shares[1],
+        100.0 * shares[2]
     );
     if let Some(out) = &args.out {
         let e = per_pixel_error(&image, &reference, args.metric).map_err(CliError::input)?;
