@@ -80,19 +80,13 @@ fn reference_value(data: &FilmData, index: usize) -> [f32; 3] {
     let (x, y) = (index as i64 % w, index as i64 / w);
     let mut sum = [0.0f32; 3];
     let mut n = 0.0f32;
-    for dy in -1..=1 {
-        for dx in -1..=1 {
-            let (nx, ny) = (x + dx, y + dy);
-            if nx < 0 || ny < 0 || nx >= w || ny >= h {
-                continue;
-            }
-            let m = data.mean((ny * w + nx) as usize);
-            for c in 0..3 {
-                sum[c] += m[c];
-            }
-            n += 1.0;
+    for_neighbours(x, y, w, h, |j| {
+        let m = data.mean(j);
+        for c in 0..3 {
+            sum[c] += m[c];
         }
-    }
+        n += 1.0;
+    });
     let own = data.mean(index);
     [0, 1, 2].map(|c| own[c].min(sum[c] / n))
 }
@@ -116,25 +110,99 @@ fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
     let own = relative_noise(data, index, eps);
     let mut sum = [0.0f64; 3];
     let mut n = 0.0f64;
-    for dy in -1..=1 {
-        for dx in -1..=1 {
-            let (nx, ny) = (x + dx, y + dy);
-            if nx < 0 || ny < 0 || nx >= w || ny >= h {
-                continue;
+    for_neighbours(x, y, w, h, |j| {
+        let r = relative_noise(data, j, eps);
+        if r.iter().all(|v| v.is_finite()) {
+            for c in 0..3 {
+                sum[c] += r[c];
             }
-            let r = relative_noise(data, (ny * w + nx) as usize, eps);
+            n += 1.0;
+        }
+    });
+    if n == 0.0 {
+        return own;
+    }
+    [0, 1, 2].map(|c| own[c].max(sum[c] / n))
+}
+
+/// Reference values and relative noise of every pixel of a film, each computed once: the
+/// pooled noise of a pixel reads nine neighbours' relative noise, each of which reads nine
+/// means, so computing them on demand costs about ninety means per pixel. Same arithmetic,
+/// same order, so the same values as [`reference_value`] and [`pooled_relative_noise`].
+struct NoiseField {
+    width: i64,
+    height: i64,
+    reference: Vec<[f32; 3]>,
+    relative: Vec<[f64; 3]>,
+}
+
+impl NoiseField {
+    fn new(data: &FilmData, eps: f64) -> Self {
+        let (width, height) = (data.width as i64, data.height as i64);
+        let pixels = data.pixel_count();
+        let means: Vec<[f32; 3]> = (0..pixels).map(|i| data.mean(i)).collect();
+        let reference: Vec<[f32; 3]> = (0..pixels)
+            .map(|i| {
+                let (x, y) = (i as i64 % width, i as i64 / width);
+                let mut sum = [0.0f32; 3];
+                let mut n = 0.0f32;
+                for_neighbours(x, y, width, height, |j| {
+                    for c in 0..3 {
+                        sum[c] += means[j][c];
+                    }
+                    n += 1.0;
+                });
+                [0, 1, 2].map(|c| means[i][c].min(sum[c] / n))
+            })
+            .collect();
+        let relative = (0..pixels)
+            .map(|i| {
+                let (noise, _) = pixel_error_terms(data, i);
+                let m = reference[i];
+                [0, 1, 2].map(|c| noise[c] / ((m[c] as f64).powi(2) + eps))
+            })
+            .collect();
+        Self {
+            width,
+            height,
+            reference,
+            relative,
+        }
+    }
+
+    fn pooled(&self, index: usize) -> [f64; 3] {
+        let (x, y) = (index as i64 % self.width, index as i64 / self.width);
+        let own = self.relative[index];
+        let mut sum = [0.0f64; 3];
+        let mut n = 0.0f64;
+        for_neighbours(x, y, self.width, self.height, |j| {
+            let r = self.relative[j];
             if r.iter().all(|v| v.is_finite()) {
                 for c in 0..3 {
                     sum[c] += r[c];
                 }
                 n += 1.0;
             }
+        });
+        if n == 0.0 {
+            return own;
+        }
+        [0, 1, 2].map(|c| own[c].max(sum[c] / n))
+    }
+}
+
+/// Calls `f` with the index of every pixel of the 3×3 neighbourhood of (x, y) inside the
+/// image, row by row.
+#[inline]
+fn for_neighbours(x: i64, y: i64, width: i64, height: i64, mut f: impl FnMut(usize)) {
+    for dy in -1..=1 {
+        for dx in -1..=1 {
+            let (nx, ny) = (x + dx, y + dy);
+            if nx >= 0 && ny >= 0 && nx < width && ny < height {
+                f((ny * width + nx) as usize);
+            }
         }
     }
-    if n == 0.0 {
-        return own;
-    }
-    [0, 1, 2].map(|c| own[c].max(sum[c] / n))
 }
 
 /// The image's estimated relative RMS error, split into noise and bias. The squared-bias
@@ -146,8 +214,14 @@ pub fn estimate_error(data: &FilmData) -> ErrorEstimate {
 /// [`estimate_error`] over at most about `max_pixels` pixels, taken at an even stride (for
 /// frequent progress reports on large images; the mean is unbiased for the full one).
 pub fn estimate_error_sampled(data: &FilmData, max_pixels: usize) -> ErrorEstimate {
+    let stride = data.pixel_count().div_ceil(max_pixels.max(1)).max(1);
+    // Over every pixel, the precomputed field is about ten times cheaper; over a sparse
+    // sample, computing the few pixels needed on demand is cheaper than the whole field.
+    estimate_error_strided(data, stride, stride == 1)
+}
+
+fn estimate_error_strided(data: &FilmData, stride: usize, precompute: bool) -> ErrorEstimate {
     let all = data.pixel_count();
-    let stride = all.div_ceil(max_pixels.max(1)).max(1);
     let pixels = all.div_ceil(stride);
     if pixels == 0 {
         return ErrorEstimate::default();
@@ -161,11 +235,17 @@ pub fn estimate_error_sampled(data: &FilmData, max_pixels: usize) -> ErrorEstima
     }
     mean_all /= (3 * pixels) as f64;
     let eps = (0.01 * mean_all).powi(2);
+    let field = precompute.then(|| NoiseField::new(data, eps));
     let (mut noise_sum, mut bias_sum) = (0.0f64, 0.0f64);
     for i in (0..all).step_by(stride) {
         let (_, bias) = pixel_error_terms(data, i);
-        let noise = pooled_relative_noise(data, i, eps);
-        let m = reference_value(data, i);
+        let (noise, m) = match &field {
+            Some(f) => (f.pooled(i), f.reference[i]),
+            None => (
+                pooled_relative_noise(data, i, eps),
+                reference_value(data, i),
+            ),
+        };
         for c in 0..3 {
             let denom = (m[c] as f64).powi(2) + eps;
             noise_sum += noise[c];
@@ -190,15 +270,74 @@ pub fn per_pixel_estimated_error(data: &FilmData) -> Vec<f32> {
         .sum::<f64>()
         / (3 * pixels.max(1)) as f64;
     let eps = (0.01 * mean_all).powi(2);
+    let field = NoiseField::new(data, eps);
     (0..pixels)
         .map(|i| {
             let (_, bias) = pixel_squared_error(data, i);
-            let noise = pooled_relative_noise(data, i, eps);
-            let m = reference_value(data, i);
+            let noise = field.pooled(i);
+            let m = field.reference[i];
             let s: f64 = (0..3)
                 .map(|c| noise[c] + bias[c] / ((m[c] as f64).powi(2) + eps))
                 .sum();
             (s / 3.0).sqrt() as f32
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::film::VALUES_PER_PIXEL;
+    use crate::util::Rng;
+
+    /// A film of random moments; with `sparse`, some pixels have no or one estimate.
+    fn random_film(width: u32, height: u32, seed: u64, sparse: bool) -> FilmData {
+        let mut rng = Rng::keyed(&[seed]);
+        let mut film = FilmData::new(width, height);
+        for pixel in film.values.chunks_mut(VALUES_PER_PIXEL) {
+            let n = match rng.next_f32() {
+                u if sparse && u < 0.05 => 0.0,
+                u if sparse && u < 0.1 => 1.0,
+                u => (2.0 + 60.0 * u).floor() as f64,
+            };
+            for c in 0..3 {
+                let mean = 2.0 * rng.next_f32() as f64;
+                let spread = rng.next_f32() as f64;
+                pixel[c] = mean * n;
+                pixel[3 + c] = (mean * mean + spread) * n;
+            }
+            pixel[6] = n;
+            let delta = 0.1 * (rng.next_f32() as f64 - 0.3);
+            pixel[7] = delta * n;
+            pixel[8] = (delta * delta + 0.001 * rng.next_f32() as f64) * n;
+        }
+        film
+    }
+
+    #[test]
+    fn precomputed_noise_field_equals_the_on_demand_computation() {
+        let film = random_film(37, 23, 5, true);
+        let eps = 1e-4;
+        let field = NoiseField::new(&film, eps);
+        for i in 0..film.pixel_count() {
+            assert_eq!(field.reference[i], reference_value(&film, i), "pixel {i}");
+            let (fast, slow) = (field.pooled(i), pooled_relative_noise(&film, i, eps));
+            for c in 0..3 {
+                assert!(
+                    fast[c] == slow[c] || (fast[c].is_nan() && slow[c].is_nan()),
+                    "pixel {i}: {fast:?} vs {slow:?}"
+                );
+            }
+        }
+        for film in [film, random_film(41, 19, 6, false)] {
+            let fast = estimate_error_strided(&film, 1, true);
+            let slow = estimate_error_strided(&film, 1, false);
+            assert_eq!(fast, slow);
+        }
+        let dense = estimate_error_strided(&random_film(41, 19, 6, false), 1, true);
+        assert!(
+            dense.relative.is_finite() && dense.relative > 0.0,
+            "{dense:?}"
+        );
+    }
 }
