@@ -76,19 +76,52 @@ pub fn pixel_squared_error(data: &FilmData, index: usize) -> ([f64; 3], [f64; 3]
 /// Per channel, the smaller of pixel `index`'s mean and the mean over its 3×3 neighbourhood:
 /// the value its relative error is judged against.
 fn reference_value(data: &FilmData, index: usize) -> [f32; 3] {
+    neighbourhood_min(data, index, |j| data.mean(j))
+}
+
+/// Per channel, the smaller of `mean(index)` and the mean of `mean` over the pixel's 3×3
+/// neighbourhood.
+#[inline]
+fn neighbourhood_min(data: &FilmData, index: usize, mean: impl Fn(usize) -> [f32; 3]) -> [f32; 3] {
     let (w, h) = (data.width as i64, data.height as i64);
-    let (x, y) = (index as i64 % w, index as i64 / w);
     let mut sum = [0.0f32; 3];
     let mut n = 0.0f32;
-    for_neighbours(x, y, w, h, |j| {
-        let m = data.mean(j);
+    for_neighbours(index as i64 % w, index as i64 / w, w, h, |j| {
+        let m = mean(j);
         for c in 0..3 {
             sum[c] += m[c];
         }
         n += 1.0;
     });
-    let own = data.mean(index);
+    let own = mean(index);
     [0, 1, 2].map(|c| own[c].min(sum[c] / n))
+}
+
+/// Per channel, the larger of `relative(index)` and the mean of `relative` over the finite
+/// values of the pixel's 3×3 neighbourhood.
+#[inline]
+fn neighbourhood_max(
+    data: &FilmData,
+    index: usize,
+    relative: impl Fn(usize) -> [f64; 3],
+) -> [f64; 3] {
+    let (w, h) = (data.width as i64, data.height as i64);
+    let own = relative(index);
+    let mut sum = [0.0f64; 3];
+    let mut n = 0.0f64;
+    for_neighbours(index as i64 % w, index as i64 / w, w, h, |j| {
+        let r = relative(j);
+        if r.iter().all(|v| v.is_finite()) {
+            for c in 0..3 {
+                sum[c] += r[c];
+            }
+            n += 1.0;
+        }
+    });
+    if n == 0.0 {
+        return own;
+    }
+    [0, 1, 2].map(|c| own[c].max(sum[c] / n))
 }
 
 /// Squared relative noise of pixel `index` per channel: variance of its mean over the square
@@ -105,24 +138,7 @@ fn relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
 /// value includes the rare events it is still missing. Relative noise, unlike variance, can
 /// be pooled across pixels of very different brightness.
 fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
-    let (w, h) = (data.width as i64, data.height as i64);
-    let (x, y) = (index as i64 % w, index as i64 / w);
-    let own = relative_noise(data, index, eps);
-    let mut sum = [0.0f64; 3];
-    let mut n = 0.0f64;
-    for_neighbours(x, y, w, h, |j| {
-        let r = relative_noise(data, j, eps);
-        if r.iter().all(|v| v.is_finite()) {
-            for c in 0..3 {
-                sum[c] += r[c];
-            }
-            n += 1.0;
-        }
-    });
-    if n == 0.0 {
-        return own;
-    }
-    [0, 1, 2].map(|c| own[c].max(sum[c] / n))
+    neighbourhood_max(data, index, |j| relative_noise(data, j, eps))
 }
 
 /// Reference values and relative noise of every pixel of a film, each computed once: the
@@ -130,30 +146,16 @@ fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
 /// means, so computing them on demand costs about ninety means per pixel. Same arithmetic,
 /// same order, so the same values as [`reference_value`] and [`pooled_relative_noise`].
 struct NoiseField {
-    width: i64,
-    height: i64,
     reference: Vec<[f32; 3]>,
     relative: Vec<[f64; 3]>,
 }
 
 impl NoiseField {
     fn new(data: &FilmData, eps: f64) -> Self {
-        let (width, height) = (data.width as i64, data.height as i64);
         let pixels = data.pixel_count();
         let means: Vec<[f32; 3]> = (0..pixels).map(|i| data.mean(i)).collect();
         let reference: Vec<[f32; 3]> = (0..pixels)
-            .map(|i| {
-                let (x, y) = (i as i64 % width, i as i64 / width);
-                let mut sum = [0.0f32; 3];
-                let mut n = 0.0f32;
-                for_neighbours(x, y, width, height, |j| {
-                    for c in 0..3 {
-                        sum[c] += means[j][c];
-                    }
-                    n += 1.0;
-                });
-                [0, 1, 2].map(|c| means[i][c].min(sum[c] / n))
-            })
+            .map(|i| neighbourhood_min(data, i, |j| means[j]))
             .collect();
         let relative = (0..pixels)
             .map(|i| {
@@ -163,31 +165,14 @@ impl NoiseField {
             })
             .collect();
         Self {
-            width,
-            height,
             reference,
             relative,
         }
     }
 
-    fn pooled(&self, index: usize) -> [f64; 3] {
-        let (x, y) = (index as i64 % self.width, index as i64 / self.width);
-        let own = self.relative[index];
-        let mut sum = [0.0f64; 3];
-        let mut n = 0.0f64;
-        for_neighbours(x, y, self.width, self.height, |j| {
-            let r = self.relative[j];
-            if r.iter().all(|v| v.is_finite()) {
-                for c in 0..3 {
-                    sum[c] += r[c];
-                }
-                n += 1.0;
-            }
-        });
-        if n == 0.0 {
-            return own;
-        }
-        [0, 1, 2].map(|c| own[c].max(sum[c] / n))
+    /// [`pooled_relative_noise`] of pixel `index` of the film the field was made from.
+    fn pooled(&self, data: &FilmData, index: usize) -> [f64; 3] {
+        neighbourhood_max(data, index, |j| self.relative[j])
     }
 }
 
@@ -240,7 +225,7 @@ fn estimate_error_strided(data: &FilmData, stride: usize, precompute: bool) -> E
     for i in (0..all).step_by(stride) {
         let (_, bias) = pixel_error_terms(data, i);
         let (noise, m) = match &field {
-            Some(f) => (f.pooled(i), f.reference[i]),
+            Some(f) => (f.pooled(data, i), f.reference[i]),
             None => (
                 pooled_relative_noise(data, i, eps),
                 reference_value(data, i),
@@ -274,7 +259,7 @@ pub fn per_pixel_estimated_error(data: &FilmData) -> Vec<f32> {
     (0..pixels)
         .map(|i| {
             let (_, bias) = pixel_squared_error(data, i);
-            let noise = field.pooled(i);
+            let noise = field.pooled(data, i);
             let m = field.reference[i];
             let s: f64 = (0..3)
                 .map(|c| noise[c] + bias[c] / ((m[c] as f64).powi(2) + eps))
@@ -321,7 +306,7 @@ mod tests {
         let field = NoiseField::new(&film, eps);
         for i in 0..film.pixel_count() {
             assert_eq!(field.reference[i], reference_value(&film, i), "pixel {i}");
-            let (fast, slow) = (field.pooled(i), pooled_relative_noise(&film, i, eps));
+            let (fast, slow) = (field.pooled(&film, i), pooled_relative_noise(&film, i, eps));
             for c in 0..3 {
                 assert!(
                     fast[c] == slow[c] || (fast[c].is_nan() && slow[c].is_nan()),
