@@ -45,7 +45,10 @@ pub fn run(args: &DiffArgs) -> Result<(), CliError> {
         100.0 * shares[2]
     );
     if let Some(out) = &args.out {
-        let e = per_pixel_error(&image, &reference, args.metric).map_err(CliError::input)?;
+        let e = match args.metric {
+            Metric::Relrmse => relative,
+            other => per_pixel_error(&image, &reference, other).map_err(CliError::input)?,
+        };
         let img = RgbImage {
             width: image.width,
             height: image.height,
