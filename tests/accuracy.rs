@@ -9,7 +9,7 @@ mod common;
 use common::*;
 use imphoton::accuracy::{Metric, error_bound, estimate_error, image_error};
 use imphoton::coordinator::{Machine, Reference, RenderRequest, TargetError, Workers, coordinate};
-use imphoton::film::{FilmData, ImageMetadata, RgbImage, read_exr_rgb};
+use imphoton::film::{FilmData, RgbImage, read_exr_rgb};
 use imphoton::integrator::initial_radius;
 use imphoton::runtime::{JOB_VERSION, JobDescription, MethodJob, Mode, SceneRef, SignalWatcher};
 use imphoton::scene::{SceneDesc, builtin_cornell_box, load_scene};
@@ -158,36 +158,27 @@ fn target_error_stops_renders_whose_true_error_meets_the_target() {
             "imphoton-target-{}-{trial}.exr",
             std::process::id()
         ));
-        let request = RenderRequest {
-            run: RunId::random().expect("run id"),
+        let mut request = RenderRequest::measurement(
+            RunId::random().expect("run id"),
             job,
-            workers: Workers::Spawn {
+            Workers::Spawn {
                 exe: exe.into(),
                 nodes: plan.nodes.clone(),
                 bind: false,
             },
-            // A watchdog: a render that never reaches the target fails the trial.
-            time: Some(Duration::from_secs(30)),
-            out: out.clone(),
-            png: false,
-            write_every: None,
-            merge_every: Duration::from_millis(20),
-            respawn: false,
-            metadata: ImageMetadata::default(),
-            keep_segments: false,
-            target_error: Some(TargetError {
-                error: TARGET,
-                confidence: CONFIDENCE,
-            }),
-            reference: Some(Reference {
-                image: reference.clone(),
-                noise,
-            }),
-            log: None,
-            checkpoint: None,
-            checkpoint_every: Duration::from_secs(60),
-            resume: None,
-        };
+            out.clone(),
+            Duration::from_millis(20),
+        );
+        // A watchdog: a render that never reaches the target fails the trial.
+        request.time = Some(Duration::from_secs(30));
+        request.target_error = Some(TargetError {
+            error: TARGET,
+            confidence: CONFIDENCE,
+        });
+        request.reference = Some(Reference {
+            image: reference.clone(),
+            noise,
+        });
         let outcome = coordinate(&request, &SignalWatcher::default(), &mut |_| {}).expect("render");
         std::fs::remove_file(&out).ok();
         assert_eq!(

@@ -8,7 +8,6 @@ mod common;
 use common::processes::*;
 use common::*;
 use imphoton::coordinator::{Machine, RenderRequest, Workers, coordinate};
-use imphoton::film::ImageMetadata;
 use imphoton::runtime::{JOB_VERSION, JobDescription, MethodJob, Mode, SceneRef, SignalWatcher};
 use imphoton::scene::builtin_cornell_box;
 use imphoton::shm::{RunId, list_runs};
@@ -191,33 +190,21 @@ fn merged_processes_match_a_single_process_render_statistically() {
         .expect("plan");
     let run = RunId::random().expect("run id");
     let out = temp("merged.exr");
-    let request = RenderRequest {
+    let request = RenderRequest::measurement(
         run,
-        job: JobDescription {
+        JobDescription {
             nodes: plan.nodes.len() as u32,
             quota_per_node: Some(96 / plan.nodes.len() as u64),
             ..job
         },
-        workers: Workers::Spawn {
+        Workers::Spawn {
             exe: EXE.into(),
             nodes: plan.nodes,
             bind: false,
         },
-        time: None,
-        out: out.clone(),
-        png: false,
-        write_every: None,
-        merge_every: Duration::from_millis(200),
-        respawn: false,
-        metadata: ImageMetadata::default(),
-        keep_segments: false,
-        target_error: None,
-        reference: None,
-        log: None,
-        checkpoint: None,
-        checkpoint_every: Duration::from_secs(60),
-        resume: None,
-    };
+        out.clone(),
+        Duration::from_millis(200),
+    );
     let outcome =
         coordinate(&request, &SignalWatcher::default(), &mut |_| {}).expect("coordinated render");
     std::fs::remove_file(&out).ok();

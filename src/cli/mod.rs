@@ -111,6 +111,22 @@ pub struct SceneArgs {
     pub camera: Option<String>,
 }
 
+impl SceneArgs {
+    /// The scene as a job names it: the built-in box, or the file by its absolute path (so
+    /// workers started elsewhere find it).
+    pub fn scene_ref(&self) -> crate::runtime::SceneRef {
+        match &self.scene {
+            None => crate::runtime::SceneRef::Builtin,
+            Some(p) => crate::runtime::SceneRef::File(
+                std::fs::canonicalize(p)
+                    .unwrap_or_else(|_| p.clone())
+                    .to_string_lossy()
+                    .into_owned(),
+            ),
+        }
+    }
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
     #[command(flatten)]

@@ -8,7 +8,7 @@ use crate::coordinator::{
     RenderRequest, Status, TargetError, Workers, coordinate, fold_run, orphans_of,
 };
 use crate::film::ImageMetadata;
-use crate::runtime::{JOB_VERSION, JobDescription, MethodJob, SceneRef, SignalWatcher};
+use crate::runtime::{JOB_VERSION, JobDescription, MethodJob, SignalWatcher};
 use crate::shm::RunId;
 use crate::util::{format_duration, parse_duration};
 use std::time::Duration;
@@ -99,15 +99,7 @@ pub(super) fn prepare(args: &RenderArgs, nodes: u32) -> Result<Prepared, CliErro
     if ia.sync_every == 0 {
         return Err(CliError::input("--sync-every must be at least 1"));
     }
-    let scene = match &args.scene.scene {
-        None => SceneRef::Builtin,
-        Some(p) => SceneRef::File(
-            std::fs::canonicalize(p)
-                .unwrap_or_else(|_| p.clone())
-                .to_string_lossy()
-                .into_owned(),
-        ),
-    };
+    let scene = args.scene.scene_ref();
     let method_job = match method {
         Method::Path => MethodJob::Path,
         Method::Imphoton => MethodJob::Imphoton {

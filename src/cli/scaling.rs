@@ -7,7 +7,7 @@ use super::plot::{COLOURS, Series, log_log_svg};
 use super::progress::si;
 use super::{CliError, SceneArgs, load_scene};
 use crate::coordinator::{Machine, RenderRequest, Workers, coordinate};
-use crate::runtime::{JOB_VERSION, JobDescription, MethodJob, SceneRef, SignalWatcher};
+use crate::runtime::{JOB_VERSION, JobDescription, MethodJob, SignalWatcher};
 use crate::shm::RunId;
 use crate::util::parse_duration;
 use clap::{Args, ValueEnum};
@@ -118,15 +118,7 @@ pub fn scaling(args: &ScalingArgs) -> Result<(), CliError> {
     if args.modes.is_empty() {
         return Err(CliError::input("--modes: name at least one mode"));
     }
-    let scene = match &args.scene.scene {
-        None => SceneRef::Builtin,
-        Some(p) => SceneRef::File(
-            std::fs::canonicalize(p)
-                .unwrap_or_else(|_| p.clone())
-                .to_string_lossy()
-                .into_owned(),
-        ),
-    };
+    let scene = args.scene.scene_ref();
     let exe = std::env::current_exe().map_err(|e| CliError::runtime(e.to_string()))?;
     let signals = SignalWatcher::install().map_err(CliError::runtime)?;
     let [w, h] = desc.camera.resolution;
