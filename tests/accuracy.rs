@@ -21,26 +21,6 @@ use std::time::Duration;
 /// The Cornell reference's noise at 256² (its README): 0.8 % relative.
 const CORNELL_REFERENCE_NOISE: f64 = 0.008;
 
-/// `image` box-filtered down by an integer factor to `res`².
-fn downsample(image: &RgbImage, res: u32) -> RgbImage {
-    let f = (image.width / res) as usize;
-    let mut pixels = vec![[0.0f32; 3]; (res * res) as usize];
-    for y in 0..image.height as usize {
-        for x in 0..image.width as usize {
-            let p = image.pixels[y * image.width as usize + x];
-            let c = &mut pixels[(y / f) * res as usize + x / f];
-            for k in 0..3 {
-                c[k] += p[k] / (f * f) as f32;
-            }
-        }
-    }
-    RgbImage {
-        width: res,
-        height: res,
-        pixels,
-    }
-}
-
 fn cornell_reference(res: u32) -> (RgbImage, f64) {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),

@@ -24,22 +24,7 @@ fn reference() -> RgbImage {
         "/scenes/cornell-box/reference-256.exr"
     );
     let fine = read_exr_rgb(std::path::Path::new(path)).expect("reference image");
-    let f = (fine.width / RES) as usize;
-    let mut pixels = vec![[0.0f32; 3]; (RES * RES) as usize];
-    for y in 0..fine.height as usize {
-        for x in 0..fine.width as usize {
-            let p = fine.pixels[y * fine.width as usize + x];
-            let c = &mut pixels[(y / f) * RES as usize + x / f];
-            for k in 0..3 {
-                c[k] += p[k] / (f * f) as f32;
-            }
-        }
-    }
-    RgbImage {
-        width: RES,
-        height: RES,
-        pixels,
-    }
+    downsample(&fine, RES)
 }
 
 /// Relative systematic difference allowed between a block of our render and the reference:

@@ -247,3 +247,23 @@ pub fn mean_and_standard_error(values: &[f64]) -> (f64, f64) {
     let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
     (mean, (var / n).sqrt())
 }
+
+/// `image` box-filtered down by an integer factor to `res`².
+pub fn downsample(image: &imphoton::film::RgbImage, res: u32) -> imphoton::film::RgbImage {
+    let f = (image.width / res) as usize;
+    let mut pixels = vec![[0.0f32; 3]; (res * res) as usize];
+    for y in 0..image.height as usize {
+        for x in 0..image.width as usize {
+            let p = image.pixels[y * image.width as usize + x];
+            let c = &mut pixels[(y / f) * res as usize + x / f];
+            for k in 0..3 {
+                c[k] += p[k] / (f * f) as f32;
+            }
+        }
+    }
+    imphoton::film::RgbImage {
+        width: res,
+        height: res,
+        pixels,
+    }
+}
