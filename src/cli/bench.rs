@@ -205,6 +205,11 @@ pub fn load(args: &LoadArgs) -> Result<(), CliError> {
         format_duration(world.bvh_build_time().as_secs_f64()),
         world.bvh_build_time().as_secs_f64() / tris * 1e6
     );
+    say!(
+        "surface edges        {} ({} boundary segments)",
+        format_duration(world.boundary_build_time().as_secs_f64()),
+        world.boundaries().len()
+    );
     say!("load + world total   {}", format_duration(total_secs));
     say!(
         "peak memory          {:.0} bytes/triangle (peak RSS growth during load)",

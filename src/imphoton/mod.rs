@@ -8,19 +8,24 @@
 //! vertex `y` with throughput `β_L` arriving from `wi` adds `β·f·β_L` to the pixel of every
 //! compatible imphoton within radius `r`; the caller divides by `π r² N_L` later.
 //!
+//! Near the edge of its surface an imphoton's disc is clipped by the edge's line (see
+//! `world::SurfaceBoundaries`): light vertices beyond it do not count, and the imphoton's
+//! weight carries `π r² / A`, A the clipped disc's area, so the estimate stays unbiased for
+//! locally uniform irradiance instead of darkening a band of width r along every edge.
+//!
 //! Building is a parallel counting sort the threads of a group run together between
 //! barriers: [`ImphotonMap::count`] (each thread its own imphotons), one
 //! [`ImphotonMap::prefix_sum`], then [`ImphotonMap::scatter`]. Records live in atomics so
 //! threads can write disjoint slots without locks or `unsafe`; relaxed loads and stores are
-//! plain moves. Memory: 48 bytes per record plus 4 bytes per hash bucket (≤ 1 per record).
+//! plain moves. Memory: 56 bytes per record plus 4 bytes per hash bucket (≤ 1 per record).
 
 use crate::util::Vec3;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// Imphotons whose facing geometric normals differ by more than this (cosine) from the
 /// querying surface's do not gather: they lie on another surface (a corner, the far side of a
-/// thin wall) whose irradiance differs.
-pub const NORMAL_COMPATIBILITY: f32 = 0.9;
+/// thin wall) whose irradiance differs. The same test decides where surfaces end.
+pub use crate::world::NORMAL_COMPATIBILITY;
 
 /// Flag bit (in the pixel word) of an imphoton whose camera path dropped its secondary
 /// wavelengths at a dispersive interface.
@@ -37,8 +42,25 @@ pub struct Imphoton {
     pub shading_normal: Vec3,
     /// Pixel index, possibly or-ed with [`SECONDARY_TERMINATED`].
     pub pixel_and_flags: u32,
-    /// Camera throughput times BSDF value, per wavelength of the phase.
+    /// Camera throughput times BSDF value, per wavelength of the phase (times the clipped
+    /// disc's area gain when clipped).
     pub weight: [f32; 4],
+    /// Unit in-plane direction towards the nearest surface edge within the radius, and the
+    /// distance to that edge's line; `f32::INFINITY` when no edge is that close.
+    pub clip_outward: Vec3,
+    pub clip_distance: f32,
+}
+
+/// Area of the part of a disc of `radius` on its centre's side of a line `distance` away.
+#[inline]
+pub fn clipped_disc_area(radius: f32, distance: f32) -> f32 {
+    let full = std::f32::consts::PI * radius * radius;
+    if !(distance < radius) {
+        return full;
+    }
+    let d = distance.max(0.0);
+    let cap = radius * radius * (d / radius).acos() - d * (radius * radius - d * d).sqrt();
+    full - cap
 }
 
 impl Imphoton {
@@ -74,10 +96,10 @@ pub fn oct_decode(bits: u32) -> Vec3 {
 }
 
 /// Words per stored record beside its position: normal 3, shading normal 1 (octahedral),
-/// pixel 1, weight 4. Positions are kept apart: a query tests the distance of every
+/// pixel 1, weight 4, clip direction 1 (octahedral) and distance 1. Positions are kept apart: a query tests the distance of every
 /// candidate in its buckets but reads the rest only for the few within the radius, so the
 /// scan touches 12 bytes per candidate instead of 48.
-const PAYLOAD: usize = 9;
+const PAYLOAD: usize = 11;
 
 /// A hash grid of imphotons with a fixed capacity, rebuilt every phase.
 pub struct ImphotonMap {
@@ -221,6 +243,8 @@ impl ImphotonMap {
                 imp.weight[1].to_bits(),
                 imp.weight[2].to_bits(),
                 imp.weight[3].to_bits(),
+                oct_encode(imp.clip_outward),
+                imp.clip_distance.to_bits(),
             ];
             for (w, v) in rec.iter().zip(words) {
                 w.store(v, Relaxed);
@@ -241,16 +265,18 @@ impl ImphotonMap {
 
     /// Visits every imphoton within the radius of `y` whose surface agrees with the querying
     /// one (`normal`: the geometric normal at `y` turned towards the incoming light `wi`) and
-    /// which the light can reach (`wi` above its shading hemisphere). Calls
-    /// `visit(pixel_and_flags, weight, inner)`, `inner` telling whether the imphoton also lies
-    /// within r/√2 (for the radius-bias estimate); returns how many it visited.
+    /// which the light can reach (`wi` above its shading hemisphere), on the imphoton's side of
+    /// its clip line. Calls `visit(pixel_and_flags, weight, inner)`; `inner` is 0 unless the
+    /// imphoton also lies within r/√2, else the factor that turns its weight into its estimate
+    /// at radius r/√2 relative to half the disc (1 when unclipped), for the radius-bias
+    /// estimate. Returns how many it visited.
     #[inline]
     pub fn gather(
         &self,
         y: Vec3,
         normal: Vec3,
         wi: Vec3,
-        mut visit: impl FnMut(u32, [f32; 4], bool),
+        mut visit: impl FnMut(u32, [f32; 4], f32),
     ) -> u32 {
         let r2 = f32::from_bits(self.radius2_bits.load(Relaxed));
         let cell = self.cell_size();
@@ -296,8 +322,22 @@ impl ImphotonMap {
                         if wi.dot(oct_decode(rec[3].load(Relaxed))) <= 0.0 {
                             continue;
                         }
+                        let clip = f32::from_bits(rec[10].load(Relaxed));
+                        let clipped = clip < r;
+                        if clipped && (y - p).dot(oct_decode(rec[9].load(Relaxed))) > clip {
+                            continue;
+                        }
+                        let inner = if 2.0 * d2 >= r2 {
+                            0.0
+                        } else if clipped {
+                            clipped_disc_area(r, clip)
+                                / (2.0
+                                    * clipped_disc_area(r * std::f32::consts::FRAC_1_SQRT_2, clip))
+                        } else {
+                            1.0
+                        };
                         let weight = [5, 6, 7, 8].map(|k| f32::from_bits(rec[k].load(Relaxed)));
-                        visit(rec[4].load(Relaxed), weight, 2.0 * d2 < r2);
+                        visit(rec[4].load(Relaxed), weight, inner);
                         found += 1;
                     }
                 }

@@ -18,6 +18,8 @@ fn random_imphotons(rng: &mut Rng, n: usize) -> Vec<Imphoton> {
                 shading_normal: n,
                 pixel_and_flags: i as u32,
                 weight: [1.0, 2.0, 3.0, i as f32],
+                clip_outward: Vec3::Z,
+                clip_distance: f32::INFINITY,
             }
         })
         .collect()
@@ -70,17 +72,25 @@ fn gathers_agree_with_brute_force_and_never_count_twice() {
     }
 }
 
-#[test]
-fn light_from_behind_a_surface_does_not_gather() {
+/// A map of radius 1 holding one upward-facing imphoton at the origin, clipped as given.
+fn single_imphoton_map(clip_outward: Vec3, clip_distance: f32) -> ImphotonMap {
     let imp = Imphoton {
         position: Vec3::ZERO,
         normal: Vec3::Y,
         shading_normal: Vec3::Y,
         pixel_and_flags: 3,
         weight: [1.0; 4],
+        clip_outward,
+        clip_distance,
     };
     let map = ImphotonMap::new(4);
     build(&map, 1.0, &[&[imp]]);
+    map
+}
+
+#[test]
+fn light_from_behind_a_surface_does_not_gather() {
+    let map = single_imphoton_map(Vec3::Z, f32::INFINITY);
     assert_eq!(
         map.gather(Vec3::new(0.1, 0.0, 0.0), Vec3::Y, Vec3::Y, |_, _, _| {}),
         1
@@ -119,5 +129,55 @@ fn map_memory_stays_within_64_bytes_per_imphoton() {
             "{n}: {}",
             map.bytes_per_imphoton()
         );
+    }
+}
+
+#[test]
+fn a_clipped_disc_ignores_light_beyond_its_edge_and_reports_its_inner_area() {
+    let map = single_imphoton_map(Vec3::X, 0.5);
+    let hits = |x: f32, z: f32| {
+        let mut inner = -1.0;
+        let n = map.gather(Vec3::new(x, 0.0, z), Vec3::Y, Vec3::Y, |_, _, f| inner = f);
+        (n, inner)
+    };
+    // Beyond the clip line (x > 0.5) nothing gathers, even within the radius.
+    assert_eq!(hits(0.6, 0.0).0, 0);
+    assert_eq!(hits(0.4, 0.0).0, 1);
+    assert_eq!(hits(-0.9, 0.0).0, 1);
+    // Inside r/√2 the inner factor is the area ratio of the clipped discs over 2.
+    let (n, inner) = hits(-0.1, 0.1);
+    assert_eq!(n, 1);
+    let want = clipped_disc_area(1.0, 0.5) / (2.0 * clipped_disc_area(0.5f32.sqrt(), 0.5));
+    assert!((inner - want).abs() < 1e-6, "{inner} vs {want}");
+    // Between r/√2 and r it is 0.
+    assert_eq!(hits(-0.8, 0.0), (1, 0.0));
+}
+
+#[test]
+fn clipped_disc_area_runs_from_half_to_the_whole_disc() {
+    let pi = std::f32::consts::PI;
+    assert!((clipped_disc_area(2.0, 0.0) - 2.0 * pi).abs() < 1e-5);
+    assert_eq!(clipped_disc_area(2.0, 2.0), 4.0 * pi);
+    assert_eq!(clipped_disc_area(2.0, f32::INFINITY), 4.0 * pi);
+    // Monotone in the distance, and against a Monte Carlo count of the disc's points.
+    let mut rng = Rng::new(3, 3);
+    let (mut inside, mut kept) = (0u32, 0u32);
+    while inside < 200_000 {
+        let (x, y) = (rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0);
+        if x * x + y * y < 1.0 {
+            inside += 1;
+            kept += (x <= 0.3) as u32;
+        }
+    }
+    let mc = pi * kept as f32 / inside as f32;
+    // Binomial standard error of the fraction, times π, at 4 sigma.
+    let p = kept as f32 / inside as f32;
+    let bound = 4.0 * pi * (p * (1.0 - p) / inside as f32).sqrt();
+    assert!((clipped_disc_area(1.0, 0.3) - mc).abs() < bound);
+    let mut last = 0.0;
+    for k in 0..=20 {
+        let a = clipped_disc_area(1.0, k as f32 / 20.0);
+        assert!(a >= last);
+        last = a;
     }
 }

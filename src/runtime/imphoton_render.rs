@@ -519,8 +519,8 @@ fn run_phase(
                                     for (a, v) in acc.iter().zip(rgb) {
                                         a.add(v);
                                     }
-                                    if inner {
-                                        acc[INNER].add(luminance_of_rgb(rgb));
+                                    if inner > 0.0 {
+                                        acc[INNER].add(inner * luminance_of_rgb(rgb));
                                     }
                                 },
                             );

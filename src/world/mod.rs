@@ -5,6 +5,10 @@
 //! frame — centred, and scaled by a power of two so the scene spans 512–1024 units — which
 //! makes every length-dependent tolerance scale-free and keeps f32 precision near the origin.
 
+mod boundary;
+
+pub use boundary::{BoundaryClip, NORMAL_COMPATIBILITY, SurfaceBoundaries};
+
 use crate::accel::Accel;
 use crate::camera::Camera;
 use crate::lights::LightSet;
@@ -80,6 +84,8 @@ pub struct SurfaceHit {
 pub struct World {
     pub name: String,
     pub accel: Accel,
+    boundaries: SurfaceBoundaries,
+    boundary_time: Duration,
     positions: Vec<Vec3>,
     /// Unit vertex normals, or zero where the mesh has none.
     normals: Vec<Vec3>,
@@ -156,6 +162,9 @@ impl World {
         let lights = LightSet::build(&corners, &tri_normal, &tri_material, &materials)
             .ok_or(WorldError::NoLight)?;
         let accel = Accel::build(&corners);
+        let boundary_start = std::time::Instant::now();
+        let boundaries = SurfaceBoundaries::build(&corners, &tri_normal, &accel);
+        let boundary_time = boundary_start.elapsed();
         drop(corners);
 
         let cam = &desc.camera;
@@ -175,6 +184,8 @@ impl World {
         Ok(Self {
             name: desc.name.clone(),
             accel,
+            boundaries,
+            boundary_time,
             positions,
             normals,
             tris,
@@ -232,6 +243,23 @@ impl World {
         self.positions.len() * 2 * size_of::<Vec3>()
             + self.tris.len() * (size_of::<[u32; 3]>() + size_of::<u32>() + size_of::<Vec3>())
             + self.accel.memory_bytes()
+            + self.boundaries.memory_bytes()
+    }
+
+    /// Time spent finding the surfaces' edges (part of building the world).
+    pub fn boundary_build_time(&self) -> Duration {
+        self.boundary_time
+    }
+
+    /// Where the surfaces end (for clipping gather discs).
+    pub fn boundaries(&self) -> &SurfaceBoundaries {
+        &self.boundaries
+    }
+
+    /// The nearest edge of the surface of `hit` within `radius` of its point.
+    #[inline]
+    pub fn nearest_boundary(&self, hit: &SurfaceHit, radius: f32) -> Option<BoundaryClip> {
+        self.boundaries.nearest(hit.prim, hit.p, hit.geo.ng, radius)
     }
 
     /// Closest surface along the ray within (0, `tmax`).

@@ -113,3 +113,60 @@ fn a_scene_without_light_is_rejected() {
     d.materials[1].emission = None;
     assert_eq!(World::from_desc(&d).err(), Some(WorldError::NoLight));
 }
+
+#[test]
+fn cornell_floor_is_bounded_by_its_walls_and_the_blocks_standing_on_it() {
+    let world = World::from_desc(&crate::scene::builtin_cornell_box()).unwrap();
+    let floor_y = world.bounds().0.y;
+    let mut checked = 0;
+    for prim in 0..world.triangle_count() as u32 {
+        let n = world.triangle_normal(prim);
+        if n.y.abs() > 0.1 {
+            continue;
+        }
+        let c = world.triangle(prim);
+        for e in 0..3 {
+            let (a, b) = (c[e], c[(e + 1) % 3]);
+            if (a.y - floor_y).abs() > 1.0 || (b.y - floor_y).abs() > 1.0 {
+                continue;
+            }
+            // A point on the floor 2 units in front of this bottom edge's midpoint: its
+            // nearest surface edge is this one, 2 units away, and lies behind the face.
+            let front = Vec3::new(n.x, 0.0, n.z).normalize();
+            let q = (a + b) * 0.5 + front * 2.0;
+            let down = Vec3::new(q.x, floor_y + 20.0, q.z);
+            let hit = world.intersect(down, -Vec3::Y, 100.0).expect("floor below");
+            assert!(world.triangle_normal(hit.prim).y.abs() > 0.99);
+            let clip = world
+                .nearest_boundary(&hit, 10.0)
+                .unwrap_or_else(|| panic!("no boundary near the edge of triangle {prim}"));
+            assert!((clip.distance - 2.0).abs() < 0.1, "{clip:?} at {prim}");
+            assert!(clip.outward.dot(-front) > 0.99, "{clip:?} at {prim}");
+            checked += 1;
+        }
+    }
+    // Three walls and eight block faces stand on the floor, with two triangles each of which
+    // one has its bottom edge there.
+    assert_eq!(checked, 11, "bottom edges found");
+    // Between the floor's open front edge (30 units away) and the short block (35) the floor
+    // is unclipped within 25 units.
+    let centre = (world.bounds().0 + world.bounds().1) * 0.5;
+    let hit = world
+        .intersect(
+            Vec3::new(centre.x, floor_y + 20.0, centre.z - 249.5),
+            -Vec3::Y,
+            100.0,
+        )
+        .unwrap();
+    assert_eq!(world.nearest_boundary(&hit, 25.0), None);
+    let clip = world.nearest_boundary(&hit, 32.0).expect("the front edge");
+    assert!((clip.distance - 30.0).abs() < 2.0, "{clip:?}");
+    // The diagonal the floor's two triangles share (≈ 790 units; the sides are ≈ 556) is
+    // no edge of the surface.
+    let segments = world.boundaries().segments(hit.prim);
+    assert!(!segments.is_empty());
+    assert!(
+        segments.iter().all(|s| (s[1] - s[0]).length() < 600.0),
+        "{segments:?}"
+    );
+}
