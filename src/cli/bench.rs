@@ -249,7 +249,7 @@ pub fn phases(args: &PhasesArgs) -> Result<(), CliError> {
     let world =
         World::from_desc(&desc).map_err(|e| CliError::input(format!("{}: {e}", desc.source)))?;
     let [w, h] = desc.camera.resolution;
-    let r1 = initial_radius(&world, 2.0);
+    let r1 = initial_radius(&world, crate::integrator::DEFAULT_RADIUS_SCALE);
     let mut thread_counts = args.threads.clone();
     if thread_counts.is_empty() {
         thread_counts.push(1);
@@ -297,7 +297,7 @@ pub fn phases(args: &PhasesArgs) -> Result<(), CliError> {
                 seed: 1,
                 radius: RadiusSchedule {
                     initial: r1,
-                    alpha: 2.0 / 3.0,
+                    alpha: crate::integrator::DEFAULT_ALPHA,
                 },
                 first_phase: 1,
                 phase_stride: 1,
@@ -469,8 +469,8 @@ pub fn snapshot(args: &SnapshotArgs) -> Result<(), CliError> {
                     threads_per_group: None,
                     sync_every: 4,
                     photons_per_phase: None,
-                    radius_scale: 2.0,
-                    alpha: 2.0 / 3.0,
+                    radius_scale: crate::integrator::DEFAULT_RADIUS_SCALE,
+                    alpha: crate::integrator::DEFAULT_ALPHA,
                     pin_threads: true,
                 },
                 seed: 1,
@@ -562,8 +562,8 @@ pub fn effects(args: &EffectsBenchArgs) -> Result<(), CliError> {
                 max_depth: 1024,
                 seed: 1,
                 radius: RadiusSchedule {
-                    initial: initial_radius(&world, 2.0),
-                    alpha: 2.0 / 3.0,
+                    initial: initial_radius(&world, crate::integrator::DEFAULT_RADIUS_SCALE),
+                    alpha: crate::integrator::DEFAULT_ALPHA,
                 },
                 first_phase: 1,
                 phase_stride: 1,

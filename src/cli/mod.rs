@@ -256,10 +256,10 @@ pub struct ImphotonArgs {
     #[arg(long, value_enum, default_value = "three-level")]
     pub mode: ModeArg,
     /// Initial gather radius as a multiple of the median pixel footprint.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = crate::integrator::DEFAULT_RADIUS_SCALE)]
     pub radius_scale: f32,
     /// Radius reduction α of progressive photon mapping (0 < α < 1).
-    #[arg(long, default_value_t = 2.0 / 3.0)]
+    #[arg(long, default_value_t = crate::integrator::DEFAULT_ALPHA)]
     pub alpha: f32,
     /// Do not pin threads to CPUs.
     #[arg(long)]

@@ -6,6 +6,7 @@ mod phase;
 
 pub use path::{PathSettings, path_sample, trace_radiance};
 pub use phase::{
+    DEFAULT_ALPHA, DEFAULT_RADIUS_SCALE,
     GatherPoint, PhaseParams, RadiusSchedule, backward_pixel, forward_path, gather_contribution,
     initial_radius,
 };

@@ -76,6 +76,15 @@ impl PhaseParams {
     }
 }
 
+/// Initial gather radius, in median pixel footprints, unless the user picks another. A larger
+/// radius trades bias for noise, and which wins depends on the scene (README, "What accuracy
+/// costs"; true error after 120 s / 90 s, gather discs clipped at surface edges): on the
+/// diffuse Cornell box 4.0 % at 1.5, 2.9 % at 2, 2.3 % at 3, 2.2 % at 4; on the glass-sphere
+/// caustic 3.4 % at 2 and 4.6 % at 3 (α = 0.8: 2.2 % and 6.0 %). 2 serves both.
+pub const DEFAULT_RADIUS_SCALE: f32 = 2.0;
+/// Radius reduction α: Knaus and Zwicker's asymptotically best 2/3 for the mean squared error.
+pub const DEFAULT_ALPHA: f32 = 2.0 / 3.0;
+
 /// The probabilistic progressive radius schedule (Knaus & Zwicker 2011):
 /// `r²ₖ₊₁ = r²ₖ (k + α)/(k + 1)`, so the estimate is consistent.
 #[derive(Clone, Copy, Debug, PartialEq)]
