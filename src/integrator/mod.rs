@@ -6,9 +6,8 @@ mod phase;
 
 pub use path::{PathSettings, path_sample, trace_radiance};
 pub use phase::{
-    DEFAULT_ALPHA, DEFAULT_RADIUS_SCALE,
-    GatherPoint, PhaseParams, RadiusSchedule, backward_pixel, forward_path, gather_contribution,
-    initial_radius,
+    DEFAULT_ALPHA, DEFAULT_RADIUS_SCALE, GatherPoint, PhaseParams, RadiusSchedule, backward_pixel,
+    forward_path, gather_contribution, initial_radius,
 };
 
 use crate::spectral::{SampledSpectrum, Wavelengths, XyzWeights};
