@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # Regenerates every measured figure the README quotes, into scripts/results/:
 #   the machine's own two-core baseline, the scaling tables (scripts/bench-scaling.sh), two
-#   virtual nodes against one, the Cornell-box convergence plot and table ("What accuracy
-#   costs"), the cluster experiment (when MPI is installed), `bench snapshot`, `bench phases`.
+#   virtual nodes against one, the convergence plots and tables ("What accuracy costs": the
+#   Cornell box, the glass-sphere caustic, the light-guide booth), the cluster experiment
+#   (when MPI is installed), `bench snapshot`, `bench phases`.
 #
-#   scripts/readme-figures.sh [--convergence-time 300s] [--scaling-time 20s] [--skip-cluster]
+#   scripts/readme-figures.sh [--convergence-time 600s] [--scaling-time 20s] [--skip-cluster]
 #
-# Takes about 25 minutes with the defaults. Run it on an otherwise idle machine: other load
-# makes every number here meaningless (the load average is printed before and after).
+# Takes about 45 minutes with the defaults (the Cornell convergence alone 2 × 600 s). Run it
+# on an otherwise idle machine: other load makes every number here meaningless (the load
+# average is printed before and after).
 set -eu
-convergence_time=300s
+convergence_time=600s
 scaling_time=20s
 cluster=1
 while [ $# -gt 0 ]; do
@@ -17,7 +19,7 @@ while [ $# -gt 0 ]; do
     --convergence-time) convergence_time=$2; shift 2 ;;
     --scaling-time) scaling_time=$2; shift 2 ;;
     --skip-cluster) cluster=0; shift ;;
-    -h | --help) sed -n '2,10p' "$0"; exit 0 ;;
+    -h | --help) sed -n '2,11p' "$0"; exit 0 ;;
     *) echo "readme-figures: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
 done
@@ -60,6 +62,13 @@ cat "$results/scaling.md"
 
 "$bin" convergence --time "$convergence_time" --out "$results/convergence-cornell" -q
 cat "$results/convergence-cornell/convergence.md"
+"$bin" convergence scenes/caustic-sphere/scene.toml --resolution 48x48 \
+    --reference scenes/caustic-sphere/reference-48.exr --reference-noise 0.021 --time 90s \
+    --out "$results/convergence-caustic" -q
+cat "$results/convergence-caustic/convergence.md"
+"$bin" convergence scenes/light-guides/scene-d65.toml --time 120s \
+    --out "$results/convergence-light-guides" -q
+cat "$results/convergence-light-guides/convergence.md"
 
 if [ $cluster -eq 1 ]; then
     if command -v mpirun >/dev/null; then

@@ -181,3 +181,70 @@ fn clipped_disc_area_runs_from_half_to_the_whole_disc() {
         last = a;
     }
 }
+
+#[test]
+fn clipped_estimates_near_a_surface_edge_are_not_darkened() {
+    // A surface x ≥ 0 (the square [0, 4]², normal +y) lit uniformly: light vertices spread
+    // evenly over it, so every imphoton's density estimate has expectation 1. Imphotons lie
+    // between the edge x = 0 and 2 radii from it, away from the square's other sides.
+    let radius = 1.0f32;
+    let mut rng = Rng::new(17, 1);
+    let place = |rng: &mut Rng, clipped: bool| -> Vec<Imphoton> {
+        (0..2000)
+            .map(|i| {
+                let x = 2.0 * rng.next_f32();
+                let (clip_distance, gain) = if clipped && x < radius {
+                    let full = std::f32::consts::PI * radius * radius;
+                    (x, full / clipped_disc_area(radius, x))
+                } else {
+                    (f32::INFINITY, 1.0)
+                };
+                Imphoton {
+                    position: Vec3::new(x, 0.0, 1.5 + rng.next_f32()),
+                    normal: Vec3::Y,
+                    shading_normal: Vec3::Y,
+                    pixel_and_flags: i,
+                    weight: [gain; 4],
+                    clip_outward: -Vec3::X,
+                    clip_distance,
+                }
+            })
+            .collect()
+    };
+    let light_vertices = 400_000u32;
+    let density = light_vertices as f32 / 16.0;
+    let mut near_edge_mean = |imps: &[Imphoton], rng: &mut Rng| {
+        let map = ImphotonMap::new(imps.len());
+        build(&map, radius, &[imps]);
+        let mut sums = vec![0.0f64; imps.len()];
+        for _ in 0..light_vertices {
+            let y = Vec3::new(4.0 * rng.next_f32(), 0.0, 4.0 * rng.next_f32());
+            map.gather(y, Vec3::Y, Vec3::Y, |px, w, _| {
+                sums[px as usize] += w[0] as f64
+            });
+        }
+        let norm = (std::f32::consts::PI * radius * radius * density) as f64;
+        let near: Vec<f64> = imps
+            .iter()
+            .zip(&sums)
+            .filter(|(imp, _)| imp.position.x < 0.5 * radius)
+            .map(|(_, s)| s / norm)
+            .collect();
+        near.iter().sum::<f64>() / near.len() as f64
+    };
+    // One estimate counts the light vertices in its (clipped) disc, a Poisson number of mean
+    // density·A, so its standard deviation is 1/√(density·A) ≤ 1/√(density·πr²/2); the mean
+    // over many imphotons, however correlated, is no noisier than one of them.
+    let sd = 1.0 / (density as f64 * std::f64::consts::PI * 0.5).sqrt();
+    let clipped = near_edge_mean(&place(&mut rng, true), &mut rng);
+    assert!(
+        (clipped - 1.0).abs() < 5.0 * sd,
+        "clipped: {clipped} (sd ≤ {sd})"
+    );
+    // Unclipped, the discs overhang the edge and lose a third of their light on average.
+    let unclipped = near_edge_mean(&place(&mut rng, false), &mut rng);
+    eprintln!(
+        "near-edge mean estimate: clipped {clipped:.4}, unclipped {unclipped:.4} (sd ≤ {sd:.4})"
+    );
+    assert!(unclipped < 1.0 - 20.0 * sd, "unclipped: {unclipped}");
+}
