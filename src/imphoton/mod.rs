@@ -17,7 +17,7 @@
 //! barriers: [`ImphotonMap::count`] (each thread its own imphotons), one
 //! [`ImphotonMap::prefix_sum`], then [`ImphotonMap::scatter`]. Records live in atomics so
 //! threads can write disjoint slots without locks or `unsafe`; relaxed loads and stores are
-//! plain moves. Memory: 56 bytes per record plus 4 bytes per hash bucket (≤ 1 per record).
+//! plain moves. Memory: 48 bytes per record plus 4 bytes per hash bucket (≤ 2 per record).
 
 use crate::util::Vec3;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
@@ -95,16 +95,21 @@ pub fn oct_decode(bits: u32) -> Vec3 {
     Vec3::new(x, y, z).normalize()
 }
 
-/// Words per stored record beside its position: normal 3, shading normal 1 (octahedral),
-/// pixel 1, weight 4, clip direction 1 (octahedral) and distance 1. Positions are kept apart: a query tests the distance of every
-/// candidate in its buckets but reads the rest only for the few within the radius, so the
-/// scan touches 12 bytes per candidate instead of 48.
-const PAYLOAD: usize = 11;
+/// What a query scans for every candidate in its buckets: position and geometric normal
+/// (octahedral), so the distance and surface tests touch 16 bytes, four records to a cache
+/// line, and the rest is read only for the few that pass.
+#[repr(C, align(16))]
+struct ScanRecord([AtomicU32; 4]);
+
+/// The rest of a record: shading normal (octahedral), pixel, weight 4, clip direction
+/// (octahedral) and distance; aligned so that one record is one half of a cache line.
+#[repr(C, align(32))]
+struct PayloadRecord([AtomicU32; 8]);
 
 /// A hash grid of imphotons with a fixed capacity, rebuilt every phase.
 pub struct ImphotonMap {
-    positions: Vec<[AtomicU32; 3]>,
-    payload: Vec<[AtomicU32; PAYLOAD]>,
+    positions: Vec<ScanRecord>,
+    payload: Vec<PayloadRecord>,
     /// `starts[h]..starts[h+1]` are the records of bucket `h` once built.
     starts: Vec<AtomicU32>,
     bucket_mask: u32,
@@ -121,10 +126,10 @@ impl ImphotonMap {
         let buckets = capacity.next_power_of_two().max(16);
         Self {
             positions: (0..capacity)
-                .map(|_| std::array::from_fn(|_| AtomicU32::new(0)))
+                .map(|_| ScanRecord(std::array::from_fn(|_| AtomicU32::new(0))))
                 .collect(),
             payload: (0..capacity)
-                .map(|_| std::array::from_fn(|_| AtomicU32::new(0)))
+                .map(|_| PayloadRecord(std::array::from_fn(|_| AtomicU32::new(0))))
                 .collect(),
             starts: (0..=buckets).map(|_| AtomicU32::new(0)).collect(),
             bucket_mask: (buckets - 1) as u32,
@@ -153,7 +158,8 @@ impl ImphotonMap {
     /// Bytes of storage per record at full capacity.
     pub fn bytes_per_imphoton(&self) -> f64 {
         let records = self.positions.len();
-        (records * (3 + PAYLOAD) * 4 + self.starts.len() * 4) as f64 / records as f64
+        let record = size_of::<ScanRecord>() + size_of::<PayloadRecord>();
+        (records * record + self.starts.len() * 4) as f64 / records as f64
     }
 
     /// Bucket-table slice `part` of `parts`, for threads clearing it in parallel.
@@ -227,16 +233,16 @@ impl ImphotonMap {
             let (Some(pos), Some(rec)) = (self.positions.get(slot), self.payload.get(slot)) else {
                 continue;
             };
-            for (w, v) in pos
-                .iter()
-                .zip([imp.position.x, imp.position.y, imp.position.z])
-            {
-                w.store(v.to_bits(), Relaxed);
+            let scanned = [
+                imp.position.x.to_bits(),
+                imp.position.y.to_bits(),
+                imp.position.z.to_bits(),
+                oct_encode(imp.normal),
+            ];
+            for (w, v) in pos.0.iter().zip(scanned) {
+                w.store(v, Relaxed);
             }
             let words = [
-                imp.normal.x.to_bits(),
-                imp.normal.y.to_bits(),
-                imp.normal.z.to_bits(),
                 oct_encode(imp.shading_normal),
                 imp.pixel_and_flags,
                 imp.weight[0].to_bits(),
@@ -246,7 +252,7 @@ impl ImphotonMap {
                 oct_encode(imp.clip_outward),
                 imp.clip_distance.to_bits(),
             ];
-            for (w, v) in rec.iter().zip(words) {
+            for (w, v) in rec.0.iter().zip(words) {
                 w.store(v, Relaxed);
             }
         }
@@ -300,7 +306,8 @@ impl ImphotonMap {
                         n_seen += 1;
                     }
                     let (start, end) = self.bucket_range(b);
-                    for (k, pos) in self.positions[start..end].iter().enumerate() {
+                    for (k, scan) in self.positions[start..end].iter().enumerate() {
+                        let pos = &scan.0;
                         let p = Vec3::new(
                             f32::from_bits(pos[0].load(Relaxed)),
                             f32::from_bits(pos[1].load(Relaxed)),
@@ -310,21 +317,17 @@ impl ImphotonMap {
                         if d2 >= r2 {
                             continue;
                         }
-                        let rec = &self.payload[start + k];
-                        let n = Vec3::new(
-                            f32::from_bits(rec[0].load(Relaxed)),
-                            f32::from_bits(rec[1].load(Relaxed)),
-                            f32::from_bits(rec[2].load(Relaxed)),
-                        );
+                        let n = oct_decode(pos[3].load(Relaxed));
                         if n.dot(normal) < NORMAL_COMPATIBILITY || wi.dot(n) <= 0.0 {
                             continue;
                         }
-                        if wi.dot(oct_decode(rec[3].load(Relaxed))) <= 0.0 {
+                        let rec = &self.payload[start + k].0;
+                        if wi.dot(oct_decode(rec[0].load(Relaxed))) <= 0.0 {
                             continue;
                         }
-                        let clip = f32::from_bits(rec[10].load(Relaxed));
+                        let clip = f32::from_bits(rec[7].load(Relaxed));
                         let clipped = clip < r;
-                        if clipped && (y - p).dot(oct_decode(rec[9].load(Relaxed))) > clip {
+                        if clipped && (y - p).dot(oct_decode(rec[6].load(Relaxed))) > clip {
                             continue;
                         }
                         let inner = if 2.0 * d2 >= r2 {
@@ -336,8 +339,8 @@ impl ImphotonMap {
                         } else {
                             1.0
                         };
-                        let weight = [5, 6, 7, 8].map(|k| f32::from_bits(rec[k].load(Relaxed)));
-                        visit(rec[4].load(Relaxed), weight, inner);
+                        let weight = [2, 3, 4, 5].map(|k| f32::from_bits(rec[k].load(Relaxed)));
+                        visit(rec[1].load(Relaxed), weight, inner);
                         found += 1;
                     }
                 }
