@@ -213,7 +213,7 @@ fn clipped_estimates_near_a_surface_edge_are_not_darkened() {
     };
     let light_vertices = 400_000u32;
     let density = light_vertices as f32 / 16.0;
-    let mut near_edge_mean = |imps: &[Imphoton], rng: &mut Rng| {
+    let near_edge_mean = |imps: &[Imphoton], rng: &mut Rng| {
         let map = ImphotonMap::new(imps.len());
         build(&map, radius, &[imps]);
         let mut sums = vec![0.0f64; imps.len()];
