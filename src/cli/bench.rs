@@ -192,6 +192,10 @@ pub fn load(args: &LoadArgs) -> Result<(), CliError> {
     let world = World::from_desc(&desc).map_err(|e| CliError::input(e.to_string()))?;
     let total_secs = start.elapsed().as_secs_f64();
     let (peak, rss_after) = memory_bytes();
+    // After the memory figures: the imphoton method builds these on first use.
+    let boundary_start = Instant::now();
+    let boundary_count = world.boundaries().len();
+    let boundary_secs = boundary_start.elapsed().as_secs_f64();
     let tris = world.triangle_count() as f64;
     drop(desc);
     say!("triangles            {}", world.triangle_count());
@@ -206,9 +210,9 @@ pub fn load(args: &LoadArgs) -> Result<(), CliError> {
         world.bvh_build_time().as_secs_f64() / tris * 1e6
     );
     say!(
-        "surface edges        {} ({} boundary segments)",
-        format_duration(world.boundary_build_time().as_secs_f64()),
-        world.boundaries().len()
+        "surface edges        {} ({} boundary segments; built on the imphoton method's first use)",
+        format_duration(boundary_secs),
+        boundary_count
     );
     say!("load + world total   {}", format_duration(total_secs));
     say!(

@@ -224,6 +224,10 @@ pub fn render_imphoton(
         1
     };
     let light_paths = job.photons_per_phase.div_ceil(groups as u64).max(1);
+    if job.transport.needs_light_paths() {
+        // Found once per world, here rather than inside the first phase's backward pass.
+        world.boundaries();
+    }
     let shared = Shared {
         world,
         film,

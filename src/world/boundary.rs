@@ -1,11 +1,13 @@
-//! Where surfaces end: per triangle, the segments beyond which no surface with a compatible
-//! normal continues, so that a density estimate around a point near one can clip its disc.
+//! Where diffuse surfaces end: per triangle, the segments beyond which no diffuse surface
+//! with a compatible normal continues, so that a density estimate around a point near one
+//! can clip its disc.
 //!
 //! A gather disc that overhangs the edge of its surface (a room's corner, a block's rim, the
 //! line where a block stands on the floor) finds no light vertices on the overhanging part
-//! and darkens a band of width r along every edge. Two kinds of segment bound a triangle's
-//! surface: its own edges that no compatible neighbour shares (matched by position, so
-//! meshes need not share vertex indices), and *contacts*, such edges of other, incompatible
+//! and darkens a band of width r along every edge. Two kinds of segment bound a diffuse
+//! triangle's surface: its own edges that no compatible neighbour shares (matched by
+//! position, so meshes need not share vertex indices; a neighbour is compatible if its normal
+//! agrees and it is diffuse too — light paths gather nowhere else), and *contacts*, such edges of other, incompatible
 //! triangles that lie on it (a block's bottom edges on the floor). Contacts are found by a
 //! short probe ray from just inside each boundary edge across it: what it hits within a
 //! tolerance, in whose plane the edge lies, is the surface the edge rests on.
@@ -52,11 +54,13 @@ fn edge_key(a: Vec3, b: Vec3) -> [u32; 6] {
 }
 
 impl SurfaceBoundaries {
-    /// Finds the boundary segments of every triangle (corners and unit normals per triangle;
-    /// `accel` over the same triangles answers the contact probes).
-    pub fn build(corners: &[[Vec3; 3]], normals: &[Vec3], accel: &Accel) -> Self {
+    /// Finds the boundary segments of every diffuse triangle (corners, unit normals and
+    /// whether it is diffuse, per triangle; `accel` over the same triangles answers the
+    /// contact probes). Edges of any triangle may rest on a diffuse one.
+    pub fn build(corners: &[[Vec3; 3]], normals: &[Vec3], diffuse: &[bool], accel: &Accel) -> Self {
         let compatible = |a: u32, b: u32| {
-            normals[a as usize].dot(normals[b as usize]).abs() >= NORMAL_COMPATIBILITY
+            diffuse[a as usize] == diffuse[b as usize]
+                && normals[a as usize].dot(normals[b as usize]).abs() >= NORMAL_COMPATIBILITY
         };
         // Edges sorted by their end points: a run of equal keys is one shared edge.
         let mut edges: Vec<([u32; 6], u32, u8)> = Vec::with_capacity(corners.len() * 3);
@@ -81,7 +85,9 @@ impl SurfaceBoundaries {
                 let c = corners[t as usize];
                 let (a, b) = (c[e as usize], c[(e as usize + 1) % 3]);
                 let segment = [a, b];
-                found.push((t, segment));
+                if diffuse[t as usize] {
+                    found.push((t, segment));
+                }
                 let n = normals[t as usize];
                 let mut across = (b - a).cross(n).normalize_or_zero();
                 if across.dot(c[(e as usize + 2) % 3] - a) > 0.0 {
@@ -104,7 +110,9 @@ impl SurfaceBoundaries {
                     }
                     let plane = normals[other as usize];
                     let base = corners[other as usize][0];
-                    if (on_edge - base).dot(plane).abs() <= CONTACT_TOLERANCE {
+                    if diffuse[other as usize]
+                        && (on_edge - base).dot(plane).abs() <= CONTACT_TOLERANCE
+                    {
                         found.push((other, segment));
                     }
                 }

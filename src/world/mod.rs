@@ -84,8 +84,8 @@ pub struct SurfaceHit {
 pub struct World {
     pub name: String,
     pub accel: Accel,
-    boundaries: SurfaceBoundaries,
-    boundary_time: Duration,
+    /// Built on first use: only the imphoton method needs them.
+    boundaries: std::sync::OnceLock<SurfaceBoundaries>,
     positions: Vec<Vec3>,
     /// Unit vertex normals, or zero where the mesh has none.
     normals: Vec<Vec3>,
@@ -162,9 +162,6 @@ impl World {
         let lights = LightSet::build(&corners, &tri_normal, &tri_material, &materials)
             .ok_or(WorldError::NoLight)?;
         let accel = Accel::build(&corners);
-        let boundary_start = std::time::Instant::now();
-        let boundaries = SurfaceBoundaries::build(&corners, &tri_normal, &accel);
-        let boundary_time = boundary_start.elapsed();
         drop(corners);
 
         let cam = &desc.camera;
@@ -184,8 +181,7 @@ impl World {
         Ok(Self {
             name: desc.name.clone(),
             accel,
-            boundaries,
-            boundary_time,
+            boundaries: std::sync::OnceLock::new(),
             positions,
             normals,
             tris,
@@ -243,23 +239,32 @@ impl World {
         self.positions.len() * 2 * size_of::<Vec3>()
             + self.tris.len() * (size_of::<[u32; 3]>() + size_of::<u32>() + size_of::<Vec3>())
             + self.accel.memory_bytes()
-            + self.boundaries.memory_bytes()
+            + self
+                .boundaries
+                .get()
+                .map_or(0, SurfaceBoundaries::memory_bytes)
     }
 
-    /// Time spent finding the surfaces' edges (part of building the world).
-    pub fn boundary_build_time(&self) -> Duration {
-        self.boundary_time
-    }
-
-    /// Where the surfaces end (for clipping gather discs).
+    /// Where the diffuse surfaces end (for clipping gather discs), found on the first call.
     pub fn boundaries(&self) -> &SurfaceBoundaries {
-        &self.boundaries
+        self.boundaries.get_or_init(|| {
+            let corners: Vec<[Vec3; 3]> = (0..self.tris.len() as u32)
+                .map(|t| self.triangle(t))
+                .collect();
+            let diffuse: Vec<bool> = self
+                .tri_material
+                .iter()
+                .map(|&m| self.material(m).is_diffuse())
+                .collect();
+            SurfaceBoundaries::build(&corners, &self.tri_normal, &diffuse, &self.accel)
+        })
     }
 
     /// The nearest edge of the surface of `hit` within `radius` of its point.
     #[inline]
     pub fn nearest_boundary(&self, hit: &SurfaceHit, radius: f32) -> Option<BoundaryClip> {
-        self.boundaries.nearest(hit.prim, hit.p, hit.geo.ng, radius)
+        self.boundaries()
+            .nearest(hit.prim, hit.p, hit.geo.ng, radius)
     }
 
     /// Closest surface along the ray within (0, `tmax`).
