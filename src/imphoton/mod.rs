@@ -51,6 +51,13 @@ pub struct Imphoton {
     pub clip_distance: f32,
 }
 
+/// The factor `π r² / A` an imphoton's weight carries when its disc of `radius` is clipped by
+/// a line `distance` away (A: [`clipped_disc_area`]); 1 for a line beyond the radius.
+#[inline]
+pub fn clip_area_gain(radius: f32, distance: f32) -> f32 {
+    std::f32::consts::PI * radius * radius / clipped_disc_area(radius, distance)
+}
+
 /// Area of the part of a disc of `radius` on its centre's side of a line `distance` away.
 #[inline]
 pub fn clipped_disc_area(radius: f32, distance: f32) -> f32 {

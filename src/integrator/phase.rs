@@ -8,7 +8,7 @@
 
 use super::Transport;
 use super::path::direct_light;
-use crate::imphoton::{Imphoton, SECONDARY_TERMINATED, clipped_disc_area};
+use crate::imphoton::{Imphoton, SECONDARY_TERMINATED, clip_area_gain};
 use crate::materials::{Bsdf, TransportMode, shading_normal_correction};
 use crate::sampling::power_heuristic;
 use crate::spectral::{SampledSpectrum, Wavelengths, XyzWeights};
@@ -211,24 +211,18 @@ pub fn backward_pixel(
                 let side = if wo.dot(hit.geo.ng) >= 0.0 { 1.0 } else { -1.0 };
                 let (normal, shading_normal) = (hit.geo.ng * side, hit.geo.ns * side);
                 if params.transport.needs_light_paths() && wo.dot(shading_normal) > 0.0 {
-                    // Near an edge of its surface the disc is clipped; the weight carries the
-                    // lost area back so the clipped estimate is not darker.
-                    let clip = world.nearest_boundary(&hit, params.radius);
-                    let (clip_outward, clip_distance, area_gain) = match clip {
-                        Some(c) => (
-                            c.outward,
-                            c.distance,
-                            std::f32::consts::PI * params.radius * params.radius
-                                / clipped_disc_area(params.radius, c.distance),
-                        ),
-                        None => (Vec3::Z, f32::INFINITY, 1.0),
-                    };
-                    let mut weight = beta * lambertian(world, &hit, &wl) * area_gain;
+                    let mut weight = beta * lambertian(world, &hit, &wl);
                     let hero_only = wl.secondary_terminated();
                     if hero_only {
                         keep_hero_only(&mut weight);
                     }
                     if weight.is_finite() && !weight.is_black() {
+                        // Near an edge of its surface the disc is clipped; the weight carries
+                        // the lost area back so the clipped estimate is not darker.
+                        let (clip_outward, clip_distance) = world
+                            .nearest_boundary(&hit, params.radius)
+                            .map_or((Vec3::Z, f32::INFINITY), |c| (c.outward, c.distance));
+                        weight *= clip_area_gain(params.radius, clip_distance);
                         out.push(Imphoton {
                             position: hit.p,
                             normal,

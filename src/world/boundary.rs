@@ -58,10 +58,11 @@ impl SurfaceBoundaries {
     /// whether it is diffuse, per triangle; `accel` over the same triangles answers the
     /// contact probes). Edges of any triangle may rest on a diffuse one.
     pub fn build(corners: &[[Vec3; 3]], normals: &[Vec3], diffuse: &[bool], accel: &Accel) -> Self {
-        let compatible = |a: u32, b: u32| {
-            diffuse[a as usize] == diffuse[b as usize]
-                && normals[a as usize].dot(normals[b as usize]).abs() >= NORMAL_COMPATIBILITY
+        let normals_agree = |a: u32, b: u32| {
+            normals[a as usize].dot(normals[b as usize]).abs() >= NORMAL_COMPATIBILITY
         };
+        let compatible =
+            |a: u32, b: u32| diffuse[a as usize] == diffuse[b as usize] && normals_agree(a, b);
         // Edges sorted by their end points: a run of equal keys is one shared edge.
         let mut edges: Vec<([u32; 6], u32, u8)> = Vec::with_capacity(corners.len() * 3);
         for (t, c) in corners.iter().enumerate() {
@@ -105,7 +106,8 @@ impl SurfaceBoundaries {
                         continue;
                     };
                     let other = hit.prim;
-                    if other == t || compatible(t, other) {
+                    // A contact is an edge resting on a surface of another orientation.
+                    if other == t || normals_agree(t, other) {
                         continue;
                     }
                     let plane = normals[other as usize];
