@@ -1,13 +1,20 @@
 //! Energy conservation and reciprocity of every BSDF: Lambertian (with and without shading
 //! normals, in both transport modes), mirror, and smooth dielectric in radiance and importance
-//! mode, whose sampled lobe weights must sum to what an independent Fresnel computation says.
+//! mode, whose sampled lobe weights must sum to what an independent Fresnel computation says;
+//! and every BSDF of the shared list (`common::bsdfs`: GGX conductors, rough dielectrics,
+//! glossy): reciprocity, albedo bounds, the white furnace against GGX's single-scattering
+//! albedo, rough dielectric reflection + transmission ≤ 1, and the smooth limit α → 0.
+
+mod common;
+
+use common::bsdfs::bsdf_cases;
 
 use imphoton::materials::{
-    BsdfSample, Material, ShadingGeometry, TransportMode, fresnel_dielectric,
+    BsdfSample, Ggx, Material, ShadingGeometry, TransportMode, fresnel_dielectric,
     shading_normal_correction,
 };
 use imphoton::sampling::uniform_sphere;
-use imphoton::scene::{IorDesc, MaterialDesc, SurfaceDesc};
+use imphoton::scene::{ConductorFresnel, IorDesc, MaterialDesc, SurfaceDesc};
 use imphoton::spectral::{Spectrum, Wavelengths};
 use imphoton::util::{Rng, Vec3};
 
@@ -37,10 +44,7 @@ fn wavelengths(lambda: f32) -> Wavelengths {
 fn geometries() -> Vec<ShadingGeometry> {
     let tilt = |deg: f32| {
         let a = deg.to_radians();
-        ShadingGeometry {
-            ng: Vec3::Z,
-            ns: Vec3::new(a.sin(), 0.0, a.cos()),
-        }
+        ShadingGeometry::new(Vec3::Z, Vec3::new(a.sin(), 0.0, a.cos()))
     };
     vec![tilt(0.0), tilt(30.0), tilt(60.0)]
 }
@@ -418,4 +422,364 @@ fn dielectric_lobe_weights_sum_to_what_fresnel_predicts_in_both_modes() {
         checked_tir > 100,
         "total internal reflection must be exercised"
     );
+}
+
+/// ∫ f(wo, wi) |wi·ns| dωᵢ in importance mode (what a light path carries on), by the midpoint
+/// rule of [`albedo_by_quadrature`] with `cos θ = ±(1 − x²)` steps that resolve peaked lobes.
+fn importance_albedo(m: &Material, wo: Vec3, g: &ShadingGeometry) -> f64 {
+    let wl = wavelengths(550.0);
+    let (nx, nphi) = (1200, 720);
+    let frame = imphoton::util::Frame::from_normal(g.ng);
+    let mut sum = 0.0f64;
+    for side in [1.0f64, -1.0] {
+        for i in 0..nx {
+            let x = (i as f64 + 0.5) / nx as f64;
+            let z = side * (1.0 - x * x);
+            let dz = 2.0 * x / nx as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            for j in 0..nphi {
+                let phi = (j as f64 + 0.5) * std::f64::consts::TAU / nphi as f64;
+                let local = Vec3::new((r * phi.cos()) as f32, (r * phi.sin()) as f32, z as f32);
+                let wi = frame.to_world(local);
+                let f = m.eval_mode(wo, wi, g, &wl, TransportMode::Importance)[0] as f64;
+                sum += f * wi.dot(g.ns).abs() as f64 * dz;
+            }
+        }
+    }
+    sum * std::f64::consts::TAU / nphi as f64
+}
+
+/// Mean and standard error of the importance-mode throughput weights of `n` samples (a
+/// refused sample weighs 0), and the largest single weight.
+fn sampled_albedo(
+    m: &Material,
+    wo: Vec3,
+    g: &ShadingGeometry,
+    n: usize,
+    seed: u64,
+) -> (f64, f64, f64) {
+    let mut rng = Rng::new(seed, 9);
+    let (mut sum, mut sum2, mut largest) = (0.0f64, 0.0f64, 0.0f64);
+    for _ in 0..n {
+        let mut wl = wavelengths(550.0);
+        let w = m
+            .sample(
+                wo,
+                g,
+                &mut wl,
+                rng.next_f32(),
+                rng.next_2d(),
+                TransportMode::Importance,
+            )
+            .map_or(0.0, |s| weight(&s, g) as f64);
+        sum += w;
+        sum2 += w * w;
+        largest = largest.max(w);
+    }
+    let mean = sum / n as f64;
+    (
+        mean,
+        ((sum2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt(),
+        largest,
+    )
+}
+
+fn incident(theta_deg: f32, below: bool) -> Vec3 {
+    let t = theta_deg.to_radians();
+    Vec3::new(
+        t.sin(),
+        0.2 * t.sin(),
+        if below { -t.cos() } else { t.cos() },
+    )
+    .normalize()
+}
+
+#[test]
+fn every_listed_bsdf_is_reciprocal_in_the_adjoint_sense() {
+    // f*(wo, wi) = f(wi, wo): the importance-mode value equals the radiance-mode value with
+    // the directions swapped (for reflection both modes agree and f is symmetric).
+    let wl = wavelengths(550.0);
+    for case in bsdf_cases() {
+        let m = &case.material;
+        let mut rng = Rng::new(7, 7);
+        let mut nonzero = 0;
+        for g in geometries().into_iter().take(2) {
+            for _ in 0..40_000 {
+                let (wo, wi) = (uniform_sphere(rng.next_2d()), uniform_sphere(rng.next_2d()));
+                let adjoint = m.eval_mode(wo, wi, &g, &wl, TransportMode::Importance)[0];
+                let swapped = m.eval_mode(wi, wo, &g, &wl, TransportMode::Radiance)[0];
+                assert!(
+                    (adjoint - swapped).abs() <= 2e-3 * adjoint.max(swapped) + 2e-5,
+                    "{}: f*({wo}, {wi}) = {adjoint} but f({wi}, {wo}) = {swapped}",
+                    case.label
+                );
+                if !case.transmits {
+                    let forward = m.eval(wo, wi, &g, &wl)[0];
+                    assert!((forward - swapped).abs() <= 2e-3 * forward.max(swapped) + 1e-6);
+                }
+                nonzero += usize::from(adjoint > 0.0);
+            }
+        }
+        assert!(
+            nonzero > 1_000,
+            "{}: the pairs must exercise the lobe ({nonzero})",
+            case.label
+        );
+    }
+}
+
+#[test]
+fn every_listed_bsdf_reflects_at_most_its_albedo_bound() {
+    let g = geometries()[0];
+    for (k, case) in bsdf_cases().into_iter().enumerate() {
+        let m = &case.material;
+        for theta in [0.0f32, 40.0, 70.0, 85.0] {
+            for below in [false, true] {
+                if below && !case.transmits {
+                    continue;
+                }
+                let wo = incident(theta, below);
+                let a = importance_albedo(m, wo, &g);
+                let (mean, se, largest) = sampled_albedo(m, wo, &g, 100_000, k as u64);
+                let what = format!(
+                    "{}, θo {theta}°{}",
+                    case.label,
+                    if below { " inside" } else { "" }
+                );
+                eprintln!("{what}: albedo {a:.5} by quadrature, {mean:.5} ± {se:.1e} sampled");
+                assert!(
+                    a <= case.max_albedo + 5e-3,
+                    "{what}: albedo {a} > {}",
+                    case.max_albedo
+                );
+                assert!(
+                    mean <= case.max_albedo + 4.5 * se + 1e-4,
+                    "{what}: sampled {mean}"
+                );
+                // The estimator and the integral agree (sampling is unbiased for the albedo).
+                assert!(
+                    (mean - a).abs() < 4.5 * se + 5e-3,
+                    "{what}: {mean} ± {se} vs {a}"
+                );
+                if case.white_conductor || case.transmits {
+                    // F·G/G1 (and for glass, importance weights G/G1): no sample gains energy.
+                    assert!(largest <= 1.0 + 1e-4, "{what}: a sample weighs {largest}");
+                }
+            }
+        }
+    }
+}
+
+/// GGX's single-scattering albedo of a white conductor at `wo`, integrated over microfacet
+/// normals: `∫ D(m) G(wo, wi(m)) (wo·m) / cos θo dωm` over normals whose mirror direction
+/// stays above the surface (dωᵢ = 4 (wo·m) dωm), independent of the BSDF's own assembly.
+fn ggx_albedo_over_normals(alpha: f32, wo: Vec3) -> f64 {
+    let ggx = Ggx::new(alpha);
+    let (nx, nphi) = (3000, 720);
+    let mut sum = 0.0f64;
+    for i in 0..nx {
+        let x = (i as f64 + 0.5) / nx as f64;
+        let c = 1.0 - x * x;
+        let s = (1.0 - c * c).max(0.0).sqrt();
+        for j in 0..nphi {
+            let phi = (j as f64 + 0.5) * std::f64::consts::TAU / nphi as f64;
+            let m = Vec3::new((s * phi.cos()) as f32, (s * phi.sin()) as f32, c as f32);
+            let cos_om = wo.dot(m) as f64;
+            if cos_om <= 0.0 {
+                continue;
+            }
+            let wi = 2.0 * wo.dot(m) * m - wo;
+            if wi.z <= 0.0 {
+                continue;
+            }
+            sum +=
+                ggx.d(m) as f64 * ggx.g(wo, wi) as f64 * cos_om / wo.z as f64 * 2.0 * x / nx as f64;
+        }
+    }
+    sum * std::f64::consts::TAU / nphi as f64
+}
+
+#[test]
+fn white_furnace_conductor_keeps_at_most_one_and_matches_ggx_single_scattering() {
+    let g = geometries()[0];
+    for case in bsdf_cases().into_iter().filter(|c| c.white_conductor) {
+        let alpha = case.material.roughness().expect("a rough conductor");
+        for theta in [0.0f32, 30.0, 60.0, 80.0] {
+            let wo = incident(theta, false);
+            let reference = ggx_albedo_over_normals(alpha, wo);
+            let a = importance_albedo(&case.material, wo, &g);
+            let (mean, se, _) = sampled_albedo(&case.material, wo, &g, 200_000, 3);
+            eprintln!(
+                "{}, θo {theta}°: GGX albedo {reference:.5}, BSDF quadrature {a:.5}, sampled {mean:.5} ± {se:.1e}",
+                case.label
+            );
+            assert!(
+                reference <= 1.0 + 1e-3 && a <= 1.0 + 5e-3,
+                "{}: gains energy",
+                case.label
+            );
+            assert!(
+                (a - reference).abs() < 5e-3,
+                "{}, θo {theta}°: {a} vs {reference}",
+                case.label
+            );
+            assert!(
+                (mean - reference).abs() < 4.5 * se + 2e-3,
+                "{}: {mean} ± {se}",
+                case.label
+            );
+        }
+    }
+    // Rougher loses more to the missing multiple scattering, and smooth loses nothing.
+    let wo = incident(60.0, false);
+    assert!(ggx_albedo_over_normals(0.7, wo) < ggx_albedo_over_normals(0.1, wo));
+    assert!(ggx_albedo_over_normals(0.01, wo) > 0.995);
+}
+
+#[test]
+fn rough_dielectric_reflection_plus_transmission_is_at_most_one_from_either_side() {
+    let g = geometries()[0];
+    for case in bsdf_cases().into_iter().filter(|c| c.transmits) {
+        for theta in [0.0f32, 30.0, 50.0, 75.0, 88.0] {
+            for below in [false, true] {
+                let wo = incident(theta, below);
+                let a = importance_albedo(&case.material, wo, &g);
+                let (mean, se, largest) = sampled_albedo(&case.material, wo, &g, 100_000, 5);
+                assert!(
+                    a <= 1.0 + 5e-3,
+                    "{}, θ {theta}° below {below}: R + T = {a}",
+                    case.label
+                );
+                assert!(
+                    mean <= 1.0 + 4.5 * se,
+                    "{}: sampled R + T = {mean}",
+                    case.label
+                );
+                assert!(
+                    largest <= 1.0 + 1e-4,
+                    "{}: a sample weighs {largest}",
+                    case.label
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn vanishing_roughness_reaches_the_mirror_and_smooth_glass() {
+    let g = geometries()[0];
+    let conductor = |alpha: f32| {
+        material(SurfaceDesc::RoughConductor {
+            roughness: alpha,
+            fresnel: ConductorFresnel::Reflectance(Spectrum::Constant(0.9)),
+        })
+    };
+    let glass = |alpha: f32| {
+        material(SurfaceDesc::RoughDielectric {
+            roughness: alpha,
+            ior: IorDesc::Constant(1.5),
+            ior_outside: 1.0,
+            absorption: None,
+        })
+    };
+    let smooth_glass = material(SurfaceDesc::Dielectric {
+        ior: IorDesc::Constant(1.5),
+        ior_outside: 1.0,
+        absorption: None,
+    });
+    let mirror = material(SurfaceDesc::Mirror {
+        reflectance: Spectrum::Constant(0.9),
+    });
+    let mut rng = Rng::new(11, 11);
+    for theta in [10.0f32, 45.0, 70.0] {
+        let wo = incident(theta, false);
+        // Below the smooth limit the lobes are the delta lobes themselves.
+        for uc in [0.01f32, 0.5, 0.99] {
+            let mut wl = wavelengths(550.0);
+            let (a, b) = (
+                conductor(1e-4).sample(wo, &g, &mut wl, uc, [0.3, 0.6], TransportMode::Radiance),
+                mirror.sample(wo, &g, &mut wl, uc, [0.3, 0.6], TransportMode::Radiance),
+            );
+            let (a, b) = (a.unwrap(), b.unwrap());
+            assert!(
+                a.delta
+                    && (a.wi - b.wi).length() < 1e-6
+                    && (weight(&a, &g) - weight(&b, &g)).abs() < 1e-6
+            );
+            let (a, b) = (
+                glass(1e-4).sample(wo, &g, &mut wl, uc, [0.3, 0.6], TransportMode::Radiance),
+                smooth_glass.sample(wo, &g, &mut wl, uc, [0.3, 0.6], TransportMode::Radiance),
+            );
+            let (a, b) = (a.unwrap(), b.unwrap());
+            assert!(
+                a.delta
+                    && (a.wi - b.wi).length() < 1e-6
+                    && (weight(&a, &g) - weight(&b, &g)).abs() < 1e-6
+            );
+        }
+        // Just above it, the GGX lobes converge to them: directions within a degree, the
+        // mirror's weight, Fresnel's split between reflection and transmission.
+        let mirror_dir = Vec3::new(-wo.x, -wo.y, wo.z);
+        let fresnel = fresnel_dielectric(wo.z, 1.5) as f64;
+        let (n, mut w_conductor, mut reflected, mut w_glass) = (20_000, 0.0f64, 0.0f64, 0.0f64);
+        let mut near_mirror = 0.0f64;
+        let mut refused = 0usize;
+        for _ in 0..n {
+            let mut wl = wavelengths(550.0);
+            let s = conductor(0.003).sample(
+                wo,
+                &g,
+                &mut wl,
+                rng.next_f32(),
+                rng.next_2d(),
+                TransportMode::Radiance,
+            );
+            let Some(s) = s else {
+                refused += 1;
+                continue;
+            };
+            assert!(!s.delta);
+            // GGX has long tails (P(θm > t) = α²/(α² + tan²t)): 99 % within 5°.
+            near_mirror +=
+                f64::from(u8::from(s.wi.dot(mirror_dir) > 5f32.to_radians().cos())) / n as f64;
+            w_conductor += weight(&s, &g) as f64 / n as f64;
+            let s = glass(0.003).sample(
+                wo,
+                &g,
+                &mut wl,
+                rng.next_f32(),
+                rng.next_2d(),
+                TransportMode::Importance,
+            );
+            let Some(s) = s else {
+                refused += 1;
+                continue;
+            };
+            if s.wi.z > 0.0 {
+                reflected += 1.0 / n as f64;
+            }
+            w_glass += weight(&s, &g) as f64 / n as f64;
+        }
+        assert!(
+            refused < n / 1000,
+            "θ {theta}°: {refused} of {n} samples refused"
+        );
+        assert!(
+            near_mirror > 0.99,
+            "θ {theta}°: {near_mirror} within 5° of the mirror"
+        );
+        assert!(
+            (w_conductor - 0.9).abs() < 2e-3,
+            "θ {theta}°: {w_conductor}"
+        );
+        assert!(
+            (w_glass - 1.0).abs() < 3e-3,
+            "θ {theta}°: R + T = {w_glass}"
+        );
+        let se = (fresnel * (1.0 - fresnel) / n as f64).sqrt();
+        assert!(
+            (reflected - fresnel).abs() < 4.5 * se + 1e-3,
+            "θ {theta}°: R {reflected} vs {fresnel}"
+        );
+    }
 }

@@ -1,6 +1,8 @@
 //! χ² goodness of fit of every sampling routine against its own density: the Lambertian BSDF
-//! (flat and with tilted shading normals, from either side), points on emitters against
-//! `LightSet::pdf_area`, and emitted directions against the cosine lobe.
+//! (flat and with tilted shading normals, from either side), every BSDF of the shared list
+//! (`common::bsdfs`: GGX conductors, rough dielectrics, glossy, at several roughnesses and
+//! incident angles), points on emitters against `LightSet::pdf_area`, and emitted directions
+//! against the cosine lobe.
 //!
 //! Our own implementation: samples are binned (directions in cos θ × φ around the geometric
 //! normal; points in equal-area sub-triangles of each emitter), expected counts come from
@@ -10,6 +12,9 @@
 //! among all the fits of this file (Šidák), so the file fails by chance once in a hundred runs
 //! of different seeds.
 
+mod common;
+
+use common::bsdfs::bsdf_cases;
 use imphoton::lights::LightSet;
 use imphoton::materials::{Material, ShadingGeometry, TransportMode};
 use imphoton::scene::{MaterialDesc, SurfaceDesc};
@@ -18,8 +23,11 @@ use imphoton::util::{Frame, Rng, Vec3};
 use std::f64::consts::{PI, TAU};
 
 /// Fits in this file, for the Šidák-corrected significance level.
-const FITS: usize = LAMBERTIAN_CASES + 2;
+const FITS: usize = LAMBERTIAN_CASES + LISTED_BSDF_FITS + 2;
 const LAMBERTIAN_CASES: usize = 9;
+/// Fits of the listed BSDFs: three incident angles each, two more from inside for those that
+/// transmit (11 BSDFs, 3 of them transmitting).
+const LISTED_BSDF_FITS: usize = 11 * 3 + 3 * 2;
 
 fn significance() -> f64 {
     1.0 - (1.0 - 0.01f64).powf(1.0 / FITS as f64)
@@ -258,10 +266,7 @@ fn lambertian_cases() -> Vec<(String, ShadingGeometry, Vec3)> {
         let (t, p) = (theta_deg.to_radians(), phi_deg.to_radians());
         Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
     };
-    let tilted = |deg: f32| ShadingGeometry {
-        ng: Vec3::Z,
-        ns: dir(deg, 0.0),
-    };
+    let tilted = |deg: f32| ShadingGeometry::new(Vec3::Z, dir(deg, 0.0));
     let flat = tilted(0.0);
     let cases = vec![
         ("flat, normal incidence", flat, dir(0.0, 0.0)),
@@ -565,4 +570,129 @@ fn the_fit_rejects_a_density_ten_percent_off_in_exponent() {
         fit.statistic, fit.p_value
     );
     assert!(fit.p_value < 1e-6 * significance(), "{fit:?}");
+}
+
+/// Direction bins that resolve narrow lobes about either pole (GGX transmission through a
+/// nearly index-matched interface is a few degrees wide): per hemisphere, `nx` bins uniform
+/// in `x = √(1 − |cos θ|)` (so about uniform in θ near the pole), `nphi` in φ.
+struct PolarBins {
+    frame: Frame,
+    nx: usize,
+    nphi: usize,
+}
+
+impl PolarBins {
+    fn len(&self) -> usize {
+        2 * self.nx * self.nphi
+    }
+
+    fn index(&self, w: Vec3) -> usize {
+        let l = self.frame.to_local(w);
+        let z = (l.z as f64).clamp(-1.0, 1.0);
+        let x = (1.0 - z.abs()).max(0.0).sqrt();
+        let ix = ((x * self.nx as f64) as usize).min(self.nx - 1);
+        let phi = (l.y as f64).atan2(l.x as f64).rem_euclid(TAU);
+        let ip = ((phi / TAU * self.nphi as f64) as usize).min(self.nphi - 1);
+        (usize::from(z < 0.0) * self.nx + ix) * self.nphi + ip
+    }
+
+    /// The solid-angle integral of `pdf` over each bin, `sub`² midpoints per bin, with
+    /// dω = 2x dx dφ.
+    fn expected(&self, pdf: impl Fn(Vec3) -> f64, sub: usize) -> Vec<f64> {
+        let mut out = vec![0.0; self.len()];
+        let (dx, dphi) = (1.0 / self.nx as f64, TAU / self.nphi as f64);
+        for side in 0..2 {
+            for ix in 0..self.nx {
+                for ip in 0..self.nphi {
+                    let mut sum = 0.0;
+                    for a in 0..sub {
+                        let x = dx * (ix as f64 + (a as f64 + 0.5) / sub as f64);
+                        let z = (1.0 - x * x) * if side == 0 { 1.0 } else { -1.0 };
+                        let r = (1.0 - z * z).max(0.0).sqrt();
+                        for b in 0..sub {
+                            let phi = dphi * (ip as f64 + (b as f64 + 0.5) / sub as f64);
+                            let local =
+                                Vec3::new((r * phi.cos()) as f32, (r * phi.sin()) as f32, z as f32);
+                            sum += pdf(self.frame.to_world(local)) * 2.0 * x;
+                        }
+                    }
+                    out[(side * self.nx + ix) * self.nphi + ip] =
+                        sum * dx * dphi / (sub * sub) as f64;
+                }
+            }
+        }
+        out
+    }
+}
+
+#[test]
+fn every_listed_bsdf_samples_its_own_pdf_at_several_angles() {
+    let dir = |theta_deg: f32, phi_deg: f32| {
+        let (t, p) = (theta_deg.to_radians(), phi_deg.to_radians());
+        Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+    };
+    let g = ShadingGeometry::new(Vec3::Z, Vec3::Z);
+    let n = 200_000u64;
+    let mut fits = 0;
+    for (k, case) in bsdf_cases().into_iter().enumerate() {
+        let m = &case.material;
+        let mut incident = vec![dir(5.0, 10.0), dir(45.0, 100.0), dir(78.0, 250.0)];
+        if case.transmits {
+            incident.extend([-dir(30.0, 40.0), -dir(60.0, 300.0)]);
+        }
+        for (a, wo) in incident.into_iter().enumerate() {
+            let label = format!("{}, wo θ {:.0}°", case.label, wo.z.acos().to_degrees());
+            let bins = PolarBins {
+                frame: Frame::from_normal(g.ng),
+                nx: 12,
+                nphi: 18,
+            };
+            let mut observed = vec![0u64; bins.len() + 1];
+            let mut rng = Rng::new(41, (k * 8 + a) as u64);
+            for _ in 0..n {
+                let mut wl = Wavelengths::fixed([550.0; 4]);
+                match m.sample(
+                    wo,
+                    &g,
+                    &mut wl,
+                    rng.next_f32(),
+                    rng.next_2d(),
+                    TransportMode::Radiance,
+                ) {
+                    Some(s) => {
+                        assert!(!s.delta, "{label}: a listed BSDF sampled a delta lobe");
+                        let pdf = m.pdf(wo, s.wi, &g);
+                        assert!(
+                            (s.pdf - pdf).abs() <= 2e-3 * pdf + 1e-5,
+                            "{label}: sampled pdf {} ≠ pdf() {pdf}",
+                            s.pdf
+                        );
+                        observed[bins.index(s.wi)] += 1;
+                    }
+                    None => observed[bins.len()] += 1,
+                }
+            }
+            // Peaked lobes make the quadrature of the refused share (1 − mass) uncertain by
+            // ~1e-3, so it is checked on its own, and the directions given one was sampled
+            // are fitted against the pdf normalised over its support.
+            let expected = bins.expected(|w| m.pdf(wo, w, &g) as f64, 40);
+            let mass: f64 = expected.iter().sum();
+            assert!(mass <= 1.0 + 2e-3, "{label}: pdf integrates to {mass}");
+            let refused = observed.pop().unwrap_or(0) as f64 / n as f64;
+            let sigma = (refused * (1.0 - refused) / n as f64).sqrt();
+            assert!(
+                (refused - (1.0 - mass).max(0.0)).abs() < 4.0 * sigma + 3e-3,
+                "{label}: {refused} of samples refused, the pdf misses {}",
+                1.0 - mass
+            );
+            let kept = n as f64 * (1.0 - refused);
+            let expected: Vec<f64> = expected.iter().map(|p| p / mass * kept).collect();
+            assert_fits(&chi_square(&observed, &expected), &label);
+            fits += 1;
+        }
+    }
+    assert_eq!(
+        fits, LISTED_BSDF_FITS,
+        "update LISTED_BSDF_FITS with the list"
+    );
 }

@@ -5,12 +5,13 @@
 //!
 //! An effect is switched off only when the scene makes it impossible, so that `auto` never
 //! changes the converged image:
-//! - direct light needs a diffuse surface with non-zero reflectance;
-//! - caustics need mirrors or glass and a reflecting diffuse surface;
-//! - indirect diffuse light needs a reflecting diffuse surface that can light another one:
-//!   impossible when there is none, or when there are no mirrors or glass and every
-//!   reflecting diffuse triangle lies in one plane facing one way (a plane cannot light
-//!   itself);
+//! - direct light needs a non-delta (diffuse or glossy) surface with non-zero reflectance;
+//! - caustics need mirrors or glass (delta lobes) and a reflecting non-delta surface;
+//! - indirect light needs a reflecting non-delta surface that can light another one:
+//!   impossible when there is none, or when nothing redirects light (no mirrors, glass,
+//!   narrow glossy lobes or rough transmission) and every reflecting triangle lies in one
+//!   plane facing one way (a plane cannot light itself). Glossy transport is counted with
+//!   diffuse: a path's class is its number of non-delta vertices;
 //! - camera specular chains need a mirror or glass triangle inside the view frustum;
 //! - dispersion needs a wavelength-dependent index.
 //!
@@ -19,7 +20,7 @@
 //! one off, since a rare effect a probe misses would still change the converged image.
 
 use crate::integrator::Transport;
-use crate::materials::{Bsdf, Material, TransportMode};
+use crate::materials::{LobeFlags, Material, TransportMode};
 use crate::util::{Rng, Vec3, offset_ray_origin};
 use crate::world::World;
 use std::fmt;
@@ -111,8 +112,18 @@ impl EffectsChoice {
     }
 }
 
+/// A non-delta (diffuse or glossy) surface that scatters some light: where next-event
+/// estimation lights a path, and where light bounces on as indirect light.
 fn reflects(m: &Material) -> bool {
-    matches!(&m.bsdf, Bsdf::Diffuse { reflectance } if reflectance.max_value() > 0.0)
+    m.is_non_delta() && m.max_albedo() > 0.0
+}
+
+/// A material that sends light on without gathering it (delta lobes, glossy lobes too narrow
+/// to gather, rough transmission): light can come back to the plane it left through it.
+fn redirects(m: &Material) -> bool {
+    m.is_delta()
+        || (m.is_non_delta() && !m.gathers())
+        || m.flags().contains(LobeFlags::TRANSMISSION)
 }
 
 /// Follows a mirror/glass chain from a hit by sampling the BSDF; returns the first non-delta
@@ -134,13 +145,7 @@ fn follow_chain(
         if chain >= MAX_CHAIN {
             return (None, chain, dispersive);
         }
-        dispersive |= matches!(
-            mat.bsdf,
-            Bsdf::Dielectric {
-                dispersive: true,
-                ..
-            }
-        );
+        dispersive |= mat.is_dispersive();
         let mut wl = crate::spectral::Wavelengths::fixed([550.0; 4]);
         let Some(s) = mat.sample(-d, &hit.geo, &mut wl, rng.next_f32(), rng.next_2d(), mode) else {
             return (None, chain, dispersive);
@@ -193,17 +198,10 @@ pub fn analyse(world: &World) -> EffectPlan {
     let delta = materials.iter().filter(|m| m.is_delta()).count();
     let dispersive: Vec<&str> = materials
         .iter()
-        .filter(|m| {
-            matches!(
-                m.bsdf,
-                Bsdf::Dielectric {
-                    dispersive: true,
-                    ..
-                }
-            )
-        })
+        .filter(|m| m.is_dispersive())
         .map(|m| m.name.as_str())
         .collect();
+    let redirecting = materials.iter().filter(|m| redirects(m)).count();
     let mut rng = Rng::new(0x5eed_effe, 7);
 
     // Camera probes.
@@ -275,7 +273,7 @@ pub fn analyse(world: &World) -> EffectPlan {
     let delta_visible = (0..world.triangle_count() as u32).any(|t| {
         world.material(world.triangle_material(t)).is_delta() && cam.might_see(&world.triangle(t))
     });
-    let one_plane = delta == 0 && diffuse_in_one_plane(world);
+    let one_plane = redirecting == 0 && diffuse_in_one_plane(world);
 
     let mut findings = Vec::new();
     let direct = !diffuse.is_empty();

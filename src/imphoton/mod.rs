@@ -1,12 +1,16 @@
 //! The imphoton map as a data structure: camera-path end points ("imphotons") stored in a
 //! uniform hash grid that light paths query by radius. It traces nothing.
 //!
-//! An imphoton is where a camera path first reached a diffuse surface. It keeps the
-//! camera-side weight `β·f` (throughput times the Lambertian BSDF, per wavelength: every
-//! diffuse BSDF here is Lambertian, so `f` does not depend on the light's direction), the
-//! geometric and shading normals turned towards the camera, and its pixel. A light path
-//! vertex `y` with throughput `β_L` arriving from `wi` adds `β·f·β_L` to the pixel of every
-//! compatible imphoton within radius `r`; the caller divides by `π r² N_L` later.
+//! An imphoton is where a camera path first reached a surface that gathers (diffuse, or glossy
+//! and rough enough). On a Lambertian surface it keeps the camera-side weight `β·f`
+//! (throughput times ρ/π per wavelength: `f` does not depend on the light's direction), the
+//! geometric and shading normals turned towards the camera, and its pixel. On any other
+//! surface (glossy, rough metal) it keeps `β` and what evaluating the BSDF at gather time
+//! needs, as pbrt-v4's `VisiblePoint` keeps {p, wo, bsdf, β}: the outgoing direction, the
+//! material and the texture coordinates (the frame is its two normals; the lobes are
+//! isotropic). A light path vertex `y` with throughput `β_L` arriving from `wi` adds
+//! `β·f(wo, wi)·β_L` to the pixel of every compatible imphoton within radius `r`; the caller
+//! divides by `π r² N_L` later.
 //!
 //! Near the edge of its surface an imphoton's disc is clipped by the edge's line (see
 //! `world::SurfaceBoundaries`): light vertices beyond it do not count, and the imphoton's
@@ -17,7 +21,9 @@
 //! barriers: [`ImphotonMap::count`] (each thread its own imphotons), one
 //! [`ImphotonMap::prefix_sum`], then [`ImphotonMap::scatter`]. Records live in atomics so
 //! threads can write disjoint slots without locks or `unsafe`; relaxed loads and stores are
-//! plain moves. Memory: 48 bytes per record plus 4 bytes per hash bucket (≤ 2 per record).
+//! plain moves. Memory: 48 bytes per record plus 4 bytes per hash bucket (≤ 2 per record),
+//! and 12 bytes more per record in a map built for glossy imphotons
+//! ([`ImphotonMap::with_glossy`]; a scene without them does not pay for it).
 
 use crate::util::Vec3;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
@@ -30,7 +36,6 @@ pub use crate::world::NORMAL_COMPATIBILITY;
 /// Flag bit (in the pixel word) of an imphoton whose camera path dropped its secondary
 /// wavelengths at a dispersive interface.
 pub const SECONDARY_TERMINATED: u32 = 1 << 31;
-const PIXEL_MASK: u32 = !SECONDARY_TERMINATED;
 
 /// One stored camera-path end point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,6 +54,42 @@ pub struct Imphoton {
     /// distance to that edge's line; `f32::INFINITY` when no edge is that close.
     pub clip_outward: Vec3,
     pub clip_distance: f32,
+    /// For an imphoton on a non-Lambertian surface (its weight is `β` alone): what evaluating
+    /// its BSDF at gather time needs.
+    pub glossy: Option<GlossyRecord>,
+}
+
+/// What an imphoton on a glossy surface keeps to evaluate `f(wo, wi)` at gather time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GlossyRecord {
+    /// Unit direction towards the camera side (the path's outgoing direction).
+    pub wo: Vec3,
+    /// Index of the material in the world.
+    pub material: u32,
+    /// Texture coordinates of the point.
+    pub uv: [f32; 2],
+}
+
+/// Flag bit (in the pixel word) of an imphoton whose BSDF is evaluated at gather time.
+const GLOSSY: u32 = 1 << 30;
+const PIXEL_MASK_NO_GLOSSY: u32 = !(SECONDARY_TERMINATED | GLOSSY);
+
+/// Texture coordinates into 2×16 bits: the fraction in [0, 1) (textures repeat), ≈ 1.5e-5.
+#[inline]
+fn uv_encode(uv: [f32; 2]) -> u32 {
+    let q = |v: f32| {
+        let f = if v.is_finite() { v - v.floor() } else { 0.0 };
+        ((f * 65536.0) as u32).min(65535)
+    };
+    q(uv[0]) | (q(uv[1]) << 16)
+}
+
+#[inline]
+fn uv_decode(bits: u32) -> [f32; 2] {
+    [
+        ((bits & 0xFFFF) as f32 + 0.5) / 65536.0,
+        ((bits >> 16) as f32 + 0.5) / 65536.0,
+    ]
 }
 
 /// The factor `π r² / A` an imphoton's weight carries when its disc of `radius` is clipped by
@@ -73,7 +114,7 @@ pub fn clipped_disc_area(radius: f32, distance: f32) -> f32 {
 impl Imphoton {
     #[inline]
     pub fn pixel(&self) -> u32 {
-        self.pixel_and_flags & PIXEL_MASK
+        self.pixel_and_flags & PIXEL_MASK_NO_GLOSSY
     }
 }
 
@@ -113,13 +154,23 @@ struct ScanRecord([AtomicU32; 4]);
 #[repr(C, align(32))]
 struct PayloadRecord([AtomicU32; 8]);
 
+/// The glossy side of a record: outgoing direction (octahedral), material, texture
+/// coordinates ([`uv_encode`]).
+struct GlossyPayload([AtomicU32; 3]);
+
 /// What a query finds in one compatible imphoton within the radius.
 #[derive(Clone, Copy, Debug)]
 pub struct Visit {
     /// Pixel index, possibly or-ed with [`SECONDARY_TERMINATED`].
     pub pixel_and_flags: u32,
-    /// The imphoton's weight (`β·f`, times its clipped disc's area gain).
+    /// The imphoton's weight (`β·f`, or `β` for a glossy one; times its clipped disc's area
+    /// gain).
     pub weight: [f32; 4],
+    /// The imphoton's geometric and shading normals (on the camera's side).
+    pub normal: Vec3,
+    pub shading_normal: Vec3,
+    /// For a glossy imphoton, what evaluating its BSDF needs.
+    pub glossy: Option<GlossyRecord>,
     /// Share of the gather at the inner radius r/√2 (0 outside it; the clipped discs' area
     /// ratio inside), for the radius-bias estimate.
     pub inner: f32,
@@ -131,6 +182,8 @@ pub struct Visit {
 pub struct ImphotonMap {
     positions: Vec<ScanRecord>,
     payload: Vec<PayloadRecord>,
+    /// One per record in a map built for glossy imphotons, else empty.
+    glossy: Vec<GlossyPayload>,
     /// `starts[h]..starts[h+1]` are the records of bucket `h` once built.
     starts: Vec<AtomicU32>,
     bucket_mask: u32,
@@ -141,8 +194,17 @@ pub struct ImphotonMap {
 }
 
 impl ImphotonMap {
-    /// A map for up to `capacity` imphotons per phase.
+    /// A map for up to `capacity` Lambertian imphotons per phase (glossy ones are dropped).
     pub fn new(capacity: usize) -> Self {
+        Self::build(capacity, false)
+    }
+
+    /// A map for up to `capacity` imphotons per phase, glossy ones among them.
+    pub fn with_glossy(capacity: usize) -> Self {
+        Self::build(capacity, true)
+    }
+
+    fn build(capacity: usize, glossy: bool) -> Self {
         let capacity = capacity.max(1);
         let buckets = capacity.next_power_of_two().max(16);
         Self {
@@ -151,6 +213,9 @@ impl ImphotonMap {
                 .collect(),
             payload: (0..capacity)
                 .map(|_| PayloadRecord(std::array::from_fn(|_| AtomicU32::new(0))))
+                .collect(),
+            glossy: (0..if glossy { capacity } else { 0 })
+                .map(|_| GlossyPayload(std::array::from_fn(|_| AtomicU32::new(0))))
                 .collect(),
             starts: (0..=buckets).map(|_| AtomicU32::new(0)).collect(),
             bucket_mask: (buckets - 1) as u32,
@@ -180,7 +245,9 @@ impl ImphotonMap {
     pub fn bytes_per_imphoton(&self) -> f64 {
         let records = self.positions.len();
         let record = size_of::<ScanRecord>() + size_of::<PayloadRecord>();
-        (records * record + self.starts.len() * 4) as f64 / records as f64
+        (records * record + self.glossy.len() * size_of::<GlossyPayload>() + self.starts.len() * 4)
+            as f64
+            / records as f64
     }
 
     /// Bucket-table slice `part` of `parts`, for threads clearing it in parallel.
@@ -263,9 +330,29 @@ impl ImphotonMap {
             for (w, v) in pos.0.iter().zip(scanned) {
                 w.store(v, Relaxed);
             }
+            let mut pixel_and_flags = imp.pixel_and_flags & !GLOSSY;
+            if let Some(g) = &imp.glossy {
+                let Some(side) = self.glossy.get(slot) else {
+                    // A map without glossy storage cannot hold this imphoton; an empty weight
+                    // keeps the slot harmless.
+                    for w in &rec.0 {
+                        w.store(0, Relaxed);
+                    }
+                    rec.0[1].store(imp.pixel_and_flags & !GLOSSY, Relaxed);
+                    continue;
+                };
+                pixel_and_flags |= GLOSSY;
+                for (w, v) in side
+                    .0
+                    .iter()
+                    .zip([oct_encode(g.wo), g.material, uv_encode(g.uv)])
+                {
+                    w.store(v, Relaxed);
+                }
+            }
             let words = [
                 oct_encode(imp.shading_normal),
-                imp.pixel_and_flags,
+                pixel_and_flags,
                 imp.weight[0].to_bits(),
                 imp.weight[1].to_bits(),
                 imp.weight[2].to_bits(),
@@ -334,7 +421,8 @@ impl ImphotonMap {
                             continue;
                         }
                         let rec = &self.payload[start + k].0;
-                        if wi.dot(oct_decode(rec[0].load(Relaxed))) <= 0.0 {
+                        let shading_normal = oct_decode(rec[0].load(Relaxed));
+                        if wi.dot(shading_normal) <= 0.0 {
                             continue;
                         }
                         let clip = f32::from_bits(rec[7].load(Relaxed));
@@ -356,9 +444,22 @@ impl ImphotonMap {
                             1.0
                         };
                         let weight = [2, 3, 4, 5].map(|k| f32::from_bits(rec[k].load(Relaxed)));
+                        let word = rec[1].load(Relaxed);
+                        let glossy = if word & GLOSSY != 0 {
+                            self.glossy.get(start + k).map(|side| GlossyRecord {
+                                wo: oct_decode(side.0[0].load(Relaxed)),
+                                material: side.0[1].load(Relaxed),
+                                uv: uv_decode(side.0[2].load(Relaxed)),
+                            })
+                        } else {
+                            None
+                        };
                         visit(Visit {
-                            pixel_and_flags: rec[1].load(Relaxed),
+                            pixel_and_flags: word & !GLOSSY,
                             weight,
+                            normal: n,
+                            shading_normal,
+                            glossy,
                             inner,
                             area,
                         });

@@ -20,6 +20,7 @@ fn random_imphotons(rng: &mut Rng, n: usize) -> Vec<Imphoton> {
                 weight: [1.0, 2.0, 3.0, i as f32],
                 clip_outward: Vec3::Z,
                 clip_distance: f32::INFINITY,
+                glossy: None,
             }
         })
         .collect()
@@ -91,6 +92,7 @@ fn single_imphoton_map(clip_outward: Vec3, clip_distance: f32) -> ImphotonMap {
         weight: [1.0; 4],
         clip_outward,
         clip_distance,
+        glossy: None,
     };
     let map = ImphotonMap::new(4);
     build(&map, 1.0, &[&[imp]]);
@@ -216,6 +218,7 @@ fn clipped_estimates_near_a_surface_edge_are_not_darkened() {
                     weight: [gain; 4],
                     clip_outward: -Vec3::X,
                     clip_distance,
+                    glossy: None,
                 }
             })
             .collect()

@@ -1,5 +1,5 @@
 //! The `mis` estimator's camera path past its imphoton: from the first non-delta vertex `z₀`
-//! on, BSDF sampling and next-event estimation at every diffuse vertex, each contribution
+//! on, BSDF sampling and next-event estimation at every non-delta (diffuse or glossy) vertex, each contribution
 //! weighted against the other unidirectional strategy and against merging at `z₀`
 //! ([`super::mis`]). With no merge possible (`merge_scale` 0) it is the path tracer's loop.
 
@@ -17,7 +17,9 @@ const ROULETTE_AFTER: u32 = 1;
 
 /// Radiance reaching the camera through `z₀` = `hit0` (seen along `-wo0` with camera
 /// throughput `beta0`): direct light there and everything the camera path finds beyond, each
-/// MIS-weighted. `merge_scale` is `A · N_L` of the imphoton left at `z₀` (0 if none).
+/// MIS-weighted. `merge_scale` is `A · N_L` of the imphoton left at `z₀` (0 if none);
+/// `prefix_vertices` counts the non-delta vertices the camera path passed before `z₀` (lobes
+/// too narrow to gather on), which classify contributions with the rest.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn walk_past_imphoton(
     world: &World,
@@ -28,6 +30,7 @@ pub(crate) fn walk_past_imphoton(
     wl: &mut Wavelengths,
     rng: &mut Rng,
     merge_scale: f32,
+    prefix_vertices: u32,
     counters: &mut Counters,
 ) -> SampledSpectrum {
     let transport = params.transport;
@@ -39,14 +42,18 @@ pub(crate) fn walk_past_imphoton(
     }
     let (mut hit, mut wo) = (*hit0, wo0);
     let mut mis = CameraMis::at_imphoton(merge_scale);
-    // As in the path tracer: diffuse vertices passed (z₀ is being passed now), and whether a
+    // As in the path tracer: non-delta vertices passed (z₀ is being passed now), and whether a
     // delta bounce followed the last one, classify each contribution.
-    let mut diffuse_vertices = 0u32;
+    let mut diffuse_vertices = prefix_vertices;
     let mut delta_since_diffuse = false;
     let mut eta_scale = 1.0f32;
     for bounce in 0..params.max_depth {
         let mat = world.material(hit.material);
-        if mat.is_diffuse()
+        if transport.dispersion && mat.is_dispersive() && mat.is_non_delta() {
+            wl.terminate_secondary();
+            keep_hero_only(&mut beta);
+        }
+        if mat.is_non_delta()
             && (if diffuse_vertices == 0 {
                 transport.direct
             } else {
@@ -54,10 +61,11 @@ pub(crate) fn walk_past_imphoton(
             })
         {
             let geo = hit.geo;
+            let wl_now = *wl;
             l += beta
                 * direct_light_weighted(world, &hit, wo, wl, rng, counters, |s| {
                     // The light side at zⱼ, arriving from the light point, towards zⱼ₋₁.
-                    let pdf_reverse = mat.pdf(s.wi, wo, &geo);
+                    let pdf_reverse = mat.pdf_at(s.wi, wo, &geo, &wl_now);
                     mis.nee_weight(
                         s.pdf_light_area,
                         world.lights.pdf_emission_area(params.emission, s.prim),
@@ -70,7 +78,7 @@ pub(crate) fn walk_past_imphoton(
                     )
                 });
         }
-        let vertices_after = diffuse_vertices + u32::from(mat.is_diffuse());
+        let vertices_after = diffuse_vertices + u32::from(mat.is_non_delta());
         let more_wanted = match vertices_after {
             0 => true,
             1 => transport.direct || transport.caustics || transport.indirect_diffuse,
@@ -83,7 +91,7 @@ pub(crate) fn walk_past_imphoton(
         else {
             break;
         };
-        if mat.is_diffuse() {
+        if mat.is_non_delta() {
             diffuse_vertices += 1;
             delta_since_diffuse = false;
         } else if s.delta {
@@ -92,7 +100,7 @@ pub(crate) fn walk_past_imphoton(
         let pdf_reverse = if s.delta {
             s.pdf
         } else {
-            mat.pdf(s.wi, wo, &hit.geo)
+            mat.pdf_at(s.wi, wo, &hit.geo, wl)
         };
         beta *= s.f * (s.wi.dot(hit.geo.ns).abs() / s.pdf);
         if wl.secondary_terminated() {
@@ -120,7 +128,7 @@ pub(crate) fn walk_past_imphoton(
             let le = next_mat.emitted(-s.wi, next.geo.ng, wl);
             if !le.is_black() {
                 let w = mis.hit_weight(
-                    !s.delta && mat.is_diffuse(),
+                    !s.delta && mat.is_non_delta(),
                     world.lights.pdf_area(next.prim),
                     world.lights.pdf_emission_area(params.emission, next.prim),
                     s.pdf,

@@ -56,10 +56,11 @@ pub(crate) fn russian_roulette(beta: &mut SampledSpectrum, carried: f32, rng: &m
 
 /// Which kinds of light transport the kernels simulate (the `effects` room decides from the
 /// scene; forcing one off changes the image, turning on one the scene cannot have does not).
-/// Paths are classified by their vertices between light and camera: emission seen along the
-/// camera's delta chain (always simulated), *direct* (one diffuse vertex lit straight from an
-/// emitter), *caustic* (one diffuse vertex lit through mirrors or glass), *indirect diffuse*
-/// (two or more diffuse vertices).
+/// Paths are classified by their non-delta (diffuse or glossy) vertices between light and
+/// camera: emission seen along the camera's delta chain (always simulated), *direct* (one
+/// non-delta vertex lit straight from an emitter), *caustic* (one lit through mirrors or
+/// glass), *indirect* (two or more non-delta vertices; glossy interreflection is counted
+/// here with diffuse).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Transport {
     pub direct: bool,

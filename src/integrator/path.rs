@@ -68,8 +68,8 @@ pub fn trace_radiance(
     // 1/η² radiance scaling of refraction.
     let mut eta_scale = 1.0f32;
     let transport = settings.transport;
-    // Diffuse vertices so far, and whether a mirror or glass bounce followed the last one:
-    // together they classify every contribution as direct, caustic or indirect.
+    // Non-delta (diffuse or glossy) vertices so far, and whether a delta bounce followed the
+    // last one: together they classify every contribution as direct, caustic or indirect.
     let mut diffuse_vertices = 0u32;
     let mut delta_since_diffuse = false;
     for depth in 0..settings.max_depth {
@@ -100,7 +100,7 @@ pub fn trace_radiance(
         }
 
         // Stop once nothing the transport set wants can follow.
-        let vertices_after = diffuse_vertices + u32::from(mat.is_diffuse());
+        let vertices_after = diffuse_vertices + u32::from(mat.is_non_delta());
         let more_wanted = match vertices_after {
             0 => transport.camera_specular || !mat.is_delta(),
             1 => transport.direct || transport.caustics || transport.indirect_diffuse,
@@ -109,7 +109,12 @@ pub fn trace_radiance(
         if !more_wanted {
             break;
         }
-        if mat.is_diffuse()
+        if transport.dispersion && mat.is_dispersive() && mat.is_non_delta() {
+            // A rough dispersive interface scatters each wavelength its own way: the path
+            // keeps the hero, whose index every evaluation here uses.
+            wl.terminate_secondary();
+        }
+        if mat.is_non_delta()
             && (if diffuse_vertices == 0 {
                 transport.direct
             } else {
@@ -133,7 +138,7 @@ pub fn trace_radiance(
         if !transport.dispersion {
             *wl = before;
         }
-        if mat.is_diffuse() {
+        if mat.is_non_delta() {
             diffuse_vertices += 1;
             delta_since_diffuse = false;
         } else if s.delta {
@@ -182,7 +187,7 @@ impl LightSample {
     }
 }
 
-/// Next-event estimation at a diffuse hit: one point on a light chosen by power, weighted
+/// Next-event estimation at a non-delta hit: one point on a light chosen by power, weighted
 /// against BSDF sampling by the power heuristic. Returns `f·|cos|·Le·w / pdf` (without β).
 #[inline]
 pub(crate) fn direct_light(
@@ -235,7 +240,7 @@ pub(crate) fn direct_light_weighted(
     }
     let sample = LightSample {
         pdf_light_area: lp.pdf_area,
-        pdf_bsdf: mat.pdf(wo, wi, &hit.geo),
+        pdf_bsdf: mat.pdf_at(wo, wi, &hit.geo, wl),
         dist2,
         cos_light: cos_l,
         cos_here: wi.dot(hit.geo.ng).abs(),

@@ -18,9 +18,11 @@ use super::camera_walk::walk_past_imphoton;
 use super::mis::LightMis;
 use super::path::direct_light;
 use super::{Transport, emitter_hit_pdf, russian_roulette};
-use crate::imphoton::{Imphoton, SECONDARY_TERMINATED, clip_area_gain, clipped_disc_area};
+use crate::imphoton::{
+    GlossyRecord, Imphoton, SECONDARY_TERMINATED, Visit, clip_area_gain, clipped_disc_area,
+};
 use crate::lights::EmissionSelection;
-use crate::materials::{Bsdf, TransportMode, shading_normal_correction};
+use crate::materials::{Bsdf, ShadingGeometry, TransportMode, shading_normal_correction};
 use crate::sampling::power_heuristic;
 use crate::spectral::{SampledSpectrum, Wavelengths, XyzWeights};
 use crate::util::{Counters, Rng, Vec3, offset_ray_origin};
@@ -160,12 +162,13 @@ pub(crate) fn keep_hero_only(beta: &mut SampledSpectrum) {
     }
 }
 
-/// The Lambertian value ρ/π of a diffuse material at the phase's wavelengths.
+/// What an imphoton at `hit` carries besides β: for a Lambertian material its value ρ/π
+/// (direction-free, folded into the weight), for others 1 (the BSDF is evaluated at gather).
 #[inline]
-fn lambertian(world: &World, hit: &SurfaceHit, wl: &Wavelengths) -> SampledSpectrum {
+fn imphoton_factor(world: &World, hit: &SurfaceHit, wl: &Wavelengths) -> SampledSpectrum {
     match &world.material(hit.material).bsdf {
-        Bsdf::Diffuse { reflectance } => reflectance.sample(wl) * std::f32::consts::FRAC_1_PI,
-        _ => SampledSpectrum::ZERO,
+        Bsdf::Lambertian(b) => b.reflectance.sample(hit.geo.uv, wl) * std::f32::consts::FRAC_1_PI,
+        _ => SampledSpectrum::ONE,
     }
 }
 
@@ -203,13 +206,18 @@ fn bsdf_sampled_emission(
     if le.is_black() {
         return SampledSpectrum::ZERO;
     }
-    let w = power_heuristic(s.pdf, emitter_hit_pdf(world, &light_hit, -s.wi));
+    let w = if s.delta {
+        1.0
+    } else {
+        power_heuristic(s.pdf, emitter_hit_pdf(world, &light_hit, -s.wi))
+    };
     s.f * le * (s.wi.dot(hit.geo.ns).abs() * w / s.pdf)
 }
 
-/// The backward pass for one pixel: its camera paths of this phase follow delta bounces to
-/// their first diffuse vertex and leave an imphoton in `out`, whose gathers go to accumulator
-/// `slot`; the `mis` estimator goes on past it. Returns the camera side's part of the pixel's
+/// The backward pass for one pixel: its camera paths of this phase follow delta bounces and
+/// lobes too narrow to gather on (with next-event estimation at the latter) to their first
+/// vertex that gathers ([`crate::materials::Material::gathers`]) and leave an imphoton in `out`, whose gathers
+/// go to accumulator `slot`; the `mis` estimator goes on past it. Returns the camera side's part of the pixel's
 /// phase estimate (linear Rec.709).
 pub fn backward_pixel(
     world: &World,
@@ -238,6 +246,11 @@ pub fn backward_pixel(
         let mut l = SampledSpectrum::ZERO;
         let mut chain = 0u32;
         let mut eta_scale = 1.0f32;
+        // Non-delta vertices passed before the imphoton vertex, and the density with which
+        // the last of them sampled the direction the path arrived along (for the MIS weight of
+        // emission found that way against next-event estimation there; 0 after a delta lobe).
+        let mut prefix_vertices = 0u32;
+        let mut prefix_pdf = 0.0f32;
         for _ in 0..params.max_depth {
             counters.rays += 1;
             let Some(hit) = world.intersect(o, d, f32::INFINITY) else {
@@ -247,9 +260,25 @@ pub fn backward_pixel(
             beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, &wl);
             let wo = -d;
             if mat.is_emissive() {
-                l += beta * mat.emitted(wo, hit.geo.ng, &wl);
+                let w = if prefix_pdf > 0.0 {
+                    power_heuristic(prefix_pdf, emitter_hit_pdf(world, &hit, wo))
+                } else {
+                    1.0
+                };
+                let wanted = match prefix_vertices {
+                    0 => true,
+                    1 => params.transport.direct,
+                    _ => params.transport.indirect_diffuse,
+                };
+                if wanted {
+                    l += beta * mat.emitted(wo, hit.geo.ng, &wl) * w;
+                }
             }
-            if mat.is_diffuse() {
+            if params.transport.dispersion && mat.is_dispersive() && mat.is_non_delta() {
+                wl.terminate_secondary();
+                keep_hero_only(&mut beta);
+            }
+            if mat.gathers() {
                 if params.transport.direct && params.estimator == Estimator::Seed {
                     l += beta * direct_light(world, &hit, wo, &wl, &mut rng, counters);
                     let mut wl_bsdf = wl;
@@ -261,7 +290,7 @@ pub fn backward_pixel(
                 // `A · N_L` of the imphoton left here: how densely merges can find this path.
                 let mut merge_scale = 0.0;
                 if params.transport.needs_light_paths() && wo.dot(shading_normal) > 0.0 {
-                    let mut weight = beta * lambertian(world, &hit, &wl);
+                    let mut weight = beta * imphoton_factor(world, &hit, &wl);
                     let hero_only = wl.secondary_terminated();
                     if hero_only {
                         keep_hero_only(&mut weight);
@@ -275,6 +304,11 @@ pub fn backward_pixel(
                         weight *= clip_area_gain(params.radius, clip_distance);
                         merge_scale =
                             clipped_disc_area(params.radius, clip_distance) * params.light_paths;
+                        let glossy = (!mat.is_lambertian()).then_some(GlossyRecord {
+                            wo,
+                            material: hit.material,
+                            uv: hit.geo.uv,
+                        });
                         out.push(Imphoton {
                             position: hit.p,
                             normal,
@@ -284,6 +318,7 @@ pub fn backward_pixel(
                             weight: weight.0,
                             clip_outward,
                             clip_distance,
+                            glossy,
                         });
                         counters.imphotons += 1;
                     }
@@ -298,12 +333,26 @@ pub fn backward_pixel(
                         &mut wl,
                         &mut rng,
                         merge_scale,
+                        prefix_vertices,
                         counters,
                     );
                 }
                 break;
             }
-            if !params.transport.camera_specular {
+            // A lobe too narrow to gather on: next-event estimation here (weighted against the
+            // BSDF sample below finding the emitter), then on to the next vertex.
+            let nee_here = mat.is_non_delta()
+                && if prefix_vertices == 0 {
+                    params.transport.direct
+                } else {
+                    params.transport.indirect_diffuse
+                };
+            if nee_here {
+                l += beta * direct_light(world, &hit, wo, &wl, &mut rng, counters);
+            }
+            if mat.is_non_delta() {
+                prefix_vertices += 1;
+            } else if !params.transport.camera_specular {
                 break;
             }
             let Some(bs) = sample_bsdf(
@@ -321,6 +370,7 @@ pub fn backward_pixel(
             if wl.secondary_terminated() {
                 keep_hero_only(&mut beta);
             }
+            prefix_pdf = if bs.delta || !nee_here { 0.0 } else { bs.pdf };
             chain += 1;
             eta_scale *= bs.eta * bs.eta;
             // Roulette on long mirror/glass chains (a closed mirror box never ends them).
@@ -374,13 +424,20 @@ pub struct GatherPoint {
     /// Light-path throughput arriving here (flux per path, per wavelength).
     pub beta: SampledSpectrum,
     pub hero_only: bool,
-    /// `Q` of the merge weight `A² / (A² + Q)` ([`super::mis::LightMis::merge_q`]); 0 for the
+    /// `Q` of the merge weight `A² / (A² + Q)` ([`super::mis::LightMis::merge_q`]) for a
+    /// camera-side density of 1 at the imphoton; `Q` scales as that density squared. 0 for the
     /// `seed` estimator, where every merge counts in full.
-    pub mis_q: f32,
+    pub mis_q_unit: f32,
+    /// The camera side's density at a Lambertian imphoton here towards the previous light
+    /// vertex, `|cos|/π` (read at the light vertex).
+    pub lambertian_pdf: f32,
+    /// The light path's wavelengths (the phase's, or its hero alone), for evaluating glossy
+    /// imphotons' BSDFs.
+    pub wavelengths: Wavelengths,
 }
 
 /// Traces light path `index` of stream `stream` (a group) in this phase, calling `gather` at
-/// every diffuse vertex after the first bounce. Returns the emission group it started from.
+/// every vertex that gathers ([`crate::materials::Material::gathers`]) after the first bounce. Returns the emission group it started from.
 pub fn forward_path(
     world: &World,
     params: &PhaseParams,
@@ -434,7 +491,7 @@ pub fn forward_path(
         if mis_on {
             let cos_in = wi.dot(hit.geo.ng).abs();
             if depth == 1 {
-                mis.first_hit(hit.t * hit.t, cos_in, !mat.is_diffuse());
+                mis.first_hit(hit.t * hit.t, cos_in, !mat.is_non_delta());
             } else {
                 let (pdf_forward, pdf_reverse, cos_out) = last_step;
                 mis.step(pdf_forward, pdf_reverse, cos_out, cos_in);
@@ -445,27 +502,29 @@ pub fn forward_path(
         } else {
             transport.indirect_diffuse
         };
-        if depth >= 2 && mat.is_diffuse() && wanted {
+        if transport.dispersion && mat.is_dispersive() && mat.is_non_delta() {
+            wl.terminate_secondary();
+            keep_hero_only(&mut beta);
+        }
+        if depth >= 2 && mat.gathers() && wanted {
             if beta.is_finite() {
                 let normal = if wi.dot(hit.geo.ng) >= 0.0 {
                     hit.geo.ng
                 } else {
                     -hit.geo.ng
                 };
-                // Imphotons are Lambertian: the camera side's density at one towards the
-                // previous light vertex is |cos|/π, read here at the light vertex.
-                let mis_q = if mis_on {
-                    mis.merge_q(wi.dot(hit.geo.ns).abs() * std::f32::consts::FRAC_1_PI)
-                } else {
-                    0.0
-                };
+                // `Q` scales as the square of the camera side's density at the imphoton towards
+                // the previous light vertex; each gather supplies it ([`gather_contribution`]).
+                let mis_q_unit = if mis_on { mis.merge_q(1.0) } else { 0.0 };
                 let point = GatherPoint {
                     position: hit.p,
                     normal,
                     wi,
                     beta,
                     hero_only: wl.secondary_terminated(),
-                    mis_q,
+                    mis_q_unit,
+                    lambertian_pdf: wi.dot(hit.geo.ns).abs() * std::f32::consts::FRAC_1_PI,
+                    wavelengths: wl,
                 };
                 gather(&point, counters);
             } else {
@@ -473,7 +532,7 @@ pub fn forward_path(
                 break;
             }
         }
-        if mat.is_diffuse() {
+        if mat.is_non_delta() {
             diffuse_vertices += 1;
             // Past a diffuse vertex only indirect diffuse light remains to be found.
             if !transport.indirect_diffuse {
@@ -496,7 +555,7 @@ pub fn forward_path(
             let pdf_reverse = if s.delta {
                 s.pdf
             } else {
-                mat.pdf(s.wi, wi, &hit.geo)
+                mat.pdf_at(s.wi, wi, &hit.geo, &wl)
             };
             last_step = (s.pdf, pdf_reverse, s.wi.dot(hit.geo.ng).abs());
         }
@@ -518,20 +577,38 @@ pub fn forward_path(
     group
 }
 
-/// The colour a gather adds to an imphoton's pixel: `β·f` of the imphoton times the light
-/// path's throughput, in the colour weights of the merged path (hero-only if either is),
-/// times the merge's MIS weight for an imphoton whose disc has area `area`. The caller
-/// divides by `π r² N_L` (the imphoton's weight carries `π r² / A`).
+/// The colour a gather adds to an imphoton's pixel: the imphoton's weight (`β·f` when
+/// Lambertian; `β`, with `f(wo, wi)` evaluated here from its stored outgoing direction,
+/// material and normals otherwise) times the light path's throughput, in the colour weights
+/// of the merged path (hero-only if either is), times the merge's MIS weight for the
+/// imphoton's disc area. The caller divides by `π r² N_L` (the weight carries `π r² / A`).
 #[inline]
 pub fn gather_contribution(
+    world: &World,
     params: &PhaseParams,
     point: &GatherPoint,
-    pixel_and_flags: u32,
-    weight: [f32; 4],
-    area: f32,
+    visit: &Visit,
 ) -> [f32; 3] {
-    let hero_only = point.hero_only || pixel_and_flags & SECONDARY_TERMINATED != 0;
-    let c = SampledSpectrum(weight) * point.beta * super::mis::merge_weight(area, point.mis_q);
+    let hero_only = point.hero_only || visit.pixel_and_flags & SECONDARY_TERMINATED != 0;
+    let (f, pdf_camera) = match &visit.glossy {
+        None => (SampledSpectrum::ONE, point.lambertian_pdf),
+        Some(g) => {
+            let mat = world.material(g.material);
+            let geo = ShadingGeometry {
+                ng: visit.normal,
+                ns: visit.shading_normal,
+                uv: g.uv,
+            };
+            let wl = &point.wavelengths;
+            (
+                mat.eval(g.wo, point.wi, &geo, wl),
+                mat.pdf_at(g.wo, point.wi, &geo, wl),
+            )
+        }
+    };
+    let q = point.mis_q_unit * pdf_camera * pdf_camera;
+    let c =
+        SampledSpectrum(visit.weight) * f * point.beta * super::mis::merge_weight(visit.area, q);
     params.weights(hero_only).rgb(&c)
 }
 
@@ -553,7 +630,8 @@ pub fn gather_normalisation(radius: f32, tested: u64) -> Option<f32> {
 }
 
 /// An initial gather radius from the pixel footprint: camera rays through a grid of pixel
-/// centres follow delta bounces to their first diffuse hit; the footprint there is the
+/// centres follow delta bounces (and lobes too narrow to gather on) to their first vertex that
+/// gathers; the footprint there is the
 /// distance travelled times the pixel angle, widened by 1/√cos on slanted surfaces. Returns
 /// `scale` times the median footprint (or 1/1000 of the scene radius if nothing is diffuse).
 pub fn initial_radius(world: &World, scale: f32) -> f32 {
@@ -574,7 +652,7 @@ pub fn initial_radius(world: &World, scale: f32) -> f32 {
                 };
                 travelled += hit.t;
                 let mat = world.material(hit.material);
-                if mat.is_diffuse() {
+                if mat.gathers() {
                     let cos = d.dot(hit.geo.ns).abs().max(0.05);
                     footprints.push(cam.footprint(travelled) / cos.sqrt());
                     break;

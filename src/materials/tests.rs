@@ -16,10 +16,7 @@ fn material(surface: SurfaceDesc) -> Material {
 }
 
 fn flat() -> ShadingGeometry {
-    ShadingGeometry {
-        ng: Vec3::Z,
-        ns: Vec3::Z,
-    }
+    ShadingGeometry::new(Vec3::Z, Vec3::Z)
 }
 
 fn wl() -> Wavelengths {

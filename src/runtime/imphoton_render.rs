@@ -132,9 +132,14 @@ struct MapSlot {
 }
 
 impl MapSlot {
-    fn new(batch_pixels: usize, capacity: usize) -> Self {
+    fn new(batch_pixels: usize, capacity: usize, glossy: bool) -> Self {
         Self {
-            map: ImphotonMap::new(capacity),
+            // Glossy imphotons need 12 bytes more each; a scene without them does not pay.
+            map: if glossy {
+                ImphotonMap::with_glossy(capacity)
+            } else {
+                ImphotonMap::new(capacity)
+            },
             state: AtomicU64::new(IDLE),
             holders: AtomicU32::new(0),
             tested: AtomicU64::new(0),
@@ -266,6 +271,10 @@ pub fn render_imphoton(
     let tiles = film.tile_count();
     let batch_tiles = tiles.div_ceil(groups).min(job.batch_tiles.max(1));
     let batch_pixels = batch_tiles * (crate::film::TILE * crate::film::TILE) as usize;
+    let glossy_imphotons = world
+        .materials
+        .iter()
+        .any(|m| m.gathers() && !m.is_lambertian());
     let capacity = if job.transport.needs_light_paths() {
         batch_pixels * job.camera_paths as usize
     } else {
@@ -281,7 +290,7 @@ pub fn render_imphoton(
         job,
         groups: (0..groups)
             .map(|_| Group {
-                slot: MapSlot::new(batch_pixels, capacity),
+                slot: MapSlot::new(batch_pixels, capacity, glossy_imphotons),
                 barrier: PhaseBarrier::new(tpg),
                 mask: Mutex::new(Vec::new()),
                 backward_cursor: AtomicU64::new(0),
@@ -732,13 +741,7 @@ impl PhaseRun<'_> {
                             let n = slot
                                 .map
                                 .gather(point.position, point.normal, point.wi, |v| {
-                                    let rgb = gather_contribution(
-                                        params,
-                                        point,
-                                        v.pixel_and_flags,
-                                        v.weight,
-                                        v.area,
-                                    );
+                                    let rgb = gather_contribution(world, params, point, &v);
                                     let acc = &slot.gathered
                                         [(v.pixel_and_flags & !SECONDARY_TERMINATED) as usize];
                                     for (a, c) in acc.iter().zip(rgb) {

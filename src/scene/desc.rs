@@ -60,8 +60,43 @@ pub enum SurfaceDesc {
         ior_outside: f32,
         absorption: Option<Spectrum>,
     },
+    /// Rough metal: GGX microfacets of roughness `roughness` (α; see [`SurfaceDesc::Glossy`])
+    /// with a conductor's Fresnel reflectance; two-sided, never transmits.
+    RoughConductor {
+        roughness: f32,
+        fresnel: ConductorFresnel,
+    },
+    /// Rough dielectric interface (frosted glass, diffusers): GGX microfacets of roughness α
+    /// on an interface like [`SurfaceDesc::Dielectric`]'s, reflecting and transmitting.
+    RoughDielectric {
+        roughness: f32,
+        ior: IorDesc,
+        ior_outside: f32,
+        absorption: Option<Spectrum>,
+    },
+    /// Glossy paint and plastics: a Lambertian base of `reflectance` plus a GGX lobe of
+    /// weight `specular` without Fresnel, `f = ρ_d/π + ρ_s·D·G/(4 cos θᵢ cos θₒ)`; two-sided.
+    /// `reflectance + specular` ≤ 1 at every wavelength. Roughness α is the GGX width (the RMS
+    /// slope of the microfacets): 0.01 is nearly polished, 0.1 glossy, 0.5 and above matte;
+    /// below 0.001 lobes are perfectly smooth (the glossy lobe is held at 0.001).
+    Glossy {
+        reflectance: Spectrum,
+        specular: Spectrum,
+        roughness: f32,
+    },
     /// Absorbs everything (emitters with no reflectance).
     Black,
+}
+
+/// How a conductor's Fresnel reflectance is given.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub enum ConductorFresnel {
+    /// A reflectance in [0, 1] that does not depend on the angle (Mitsuba's `roughconductor`
+    /// with `material = "none"`).
+    Reflectance(Spectrum),
+    /// The metal's complex index `eta + i·k` relative to the outside medium (air): the exact
+    /// Fresnel equations.
+    Index { eta: Spectrum, k: Spectrum },
 }
 
 /// Index of refraction as a function of wavelength.

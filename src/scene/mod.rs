@@ -150,8 +150,8 @@ mod toml_scene;
 
 pub use camera::{camera_override_text, parse_camera_override};
 pub use desc::{
-    CameraDesc, Framing, FramingView, IorDesc, MaterialDesc, MeshDesc, RenderDefaults, SceneDesc,
-    SurfaceDesc,
+    CameraDesc, ConductorFresnel, Framing, FramingView, IorDesc, MaterialDesc, MeshDesc,
+    RenderDefaults, SceneDesc, SurfaceDesc,
 };
 pub use error::{SceneError, SceneErrorKind};
 pub use source::{DiskSource, FileSource, MemorySource};

@@ -6,7 +6,8 @@ use super::assemble::{
 };
 use super::camera::{AUTO_FOV_DEG, DEFAULT_RESOLUTION, check_fov, check_pose, check_resolution};
 use super::desc::{
-    CameraDesc, Framing, FramingView, IorDesc, MaterialDesc, RenderDefaults, SceneDesc, SurfaceDesc,
+    CameraDesc, ConductorFresnel, Framing, FramingView, IorDesc, MaterialDesc, RenderDefaults,
+    SceneDesc, SurfaceDesc,
 };
 use super::error::{Located, SceneError, SceneErrorKind};
 use super::obj::load_obj;
@@ -14,7 +15,7 @@ use super::source::{FileSource, display_name, read_foreign_text, resolve};
 use super::spectra::{
     SpectrumEnv, SpectrumLibrary, SpectrumRole, as_number, as_numbers, parse_ior,
 };
-use crate::spectral::Spectrum;
+use crate::spectral::{Metal, Spectrum};
 use crate::util::parse_duration;
 use serde::Deserialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -67,6 +68,11 @@ struct MaterialToml {
     ior: Option<Spanned<Value>>,
     ior_outside: Option<Spanned<f64>>,
     absorption: Option<Spanned<Value>>,
+    roughness: Option<Spanned<f64>>,
+    specular: Option<Spanned<Value>>,
+    conductor: Option<Spanned<String>>,
+    eta: Option<Spanned<Value>>,
+    k: Option<Spanned<Value>>,
 }
 
 #[derive(Deserialize)]
@@ -432,8 +438,15 @@ enum SurfaceKind {
     Diffuse,
     Mirror,
     Dielectric,
+    RoughConductor,
+    RoughDielectric,
+    Glossy,
     Black,
 }
+
+/// The `type` names, in the order messages list them.
+const SURFACE_TYPES: &str =
+    "diffuse, mirror, dielectric, rough_conductor, rough_dielectric, glossy or black";
 
 impl SurfaceKind {
     fn of(surface: &SurfaceDesc) -> Self {
@@ -441,8 +454,24 @@ impl SurfaceKind {
             SurfaceDesc::Diffuse { .. } => Self::Diffuse,
             SurfaceDesc::Mirror { .. } => Self::Mirror,
             SurfaceDesc::Dielectric { .. } => Self::Dielectric,
+            SurfaceDesc::RoughConductor { .. } => Self::RoughConductor,
+            SurfaceDesc::RoughDielectric { .. } => Self::RoughDielectric,
+            SurfaceDesc::Glossy { .. } => Self::Glossy,
             SurfaceDesc::Black => Self::Black,
         }
+    }
+
+    fn parse(name: &str) -> Option<Self> {
+        Some(match name {
+            "diffuse" => Self::Diffuse,
+            "mirror" => Self::Mirror,
+            "dielectric" => Self::Dielectric,
+            "rough_conductor" => Self::RoughConductor,
+            "rough_dielectric" => Self::RoughDielectric,
+            "glossy" => Self::Glossy,
+            "black" => Self::Black,
+            _ => return None,
+        })
     }
 
     fn name(self) -> &'static str {
@@ -450,6 +479,9 @@ impl SurfaceKind {
             Self::Diffuse => "diffuse",
             Self::Mirror => "mirror",
             Self::Dielectric => "dielectric",
+            Self::RoughConductor => "rough_conductor",
+            Self::RoughDielectric => "rough_dielectric",
+            Self::Glossy => "glossy",
             Self::Black => "black",
         }
     }
@@ -531,17 +563,15 @@ impl TomlMaterials<'_> {
             |span: &Range<usize>, msg: String| toml.error(span, SceneErrorKind::BadValue(msg));
 
         let kind = match (&m.kind, &base) {
-            (Some(t), _) => match t.get_ref().as_str() {
-                "diffuse" => SurfaceKind::Diffuse,
-                "mirror" => SurfaceKind::Mirror,
-                "dielectric" => SurfaceKind::Dielectric,
-                "black" => SurfaceKind::Black,
-                other => {
+            (Some(t), _) => match SurfaceKind::parse(t.get_ref().as_str()) {
+                Some(kind) => kind,
+                None => {
                     return Err(bad(
                         &t.span(),
                         format!(
-                            "{}: unknown type `{other}` (diffuse, mirror, dielectric or black)",
-                            what("type")
+                            "{}: unknown type `{}` ({SURFACE_TYPES})",
+                            what("type"),
+                            t.get_ref()
                         ),
                     ));
                 }
@@ -550,9 +580,7 @@ impl TomlMaterials<'_> {
             (None, None) => {
                 return Err(bad(
                     &entry.span(),
-                    format!(
-                        "material `{name}` needs a `type` (diffuse, mirror, dielectric or black)"
-                    ),
+                    format!("material `{name}` needs a `type` ({SURFACE_TYPES})"),
                 ));
             }
         };
@@ -567,13 +595,37 @@ impl TomlMaterials<'_> {
             )),
             _ => Ok(()),
         };
-        let opaque = matches!(kind, SurfaceKind::Diffuse | SurfaceKind::Mirror);
+        let opaque = matches!(
+            kind,
+            SurfaceKind::Diffuse
+                | SurfaceKind::Mirror
+                | SurfaceKind::RoughConductor
+                | SurfaceKind::Glossy
+        );
         applies(
             "reflectance",
             m.reflectance.as_ref().map(Spanned::span),
             opaque,
         )?;
-        let dielectric = kind == SurfaceKind::Dielectric;
+        let rough = matches!(
+            kind,
+            SurfaceKind::RoughConductor | SurfaceKind::RoughDielectric | SurfaceKind::Glossy
+        );
+        applies("roughness", m.roughness.as_ref().map(Spanned::span), rough)?;
+        applies(
+            "specular",
+            m.specular.as_ref().map(Spanned::span),
+            kind == SurfaceKind::Glossy,
+        )?;
+        let conductor = kind == SurfaceKind::RoughConductor;
+        applies(
+            "conductor",
+            m.conductor.as_ref().map(Spanned::span),
+            conductor,
+        )?;
+        applies("eta", m.eta.as_ref().map(Spanned::span), conductor)?;
+        applies("k", m.k.as_ref().map(Spanned::span), conductor)?;
+        let dielectric = matches!(kind, SurfaceKind::Dielectric | SurfaceKind::RoughDielectric);
         applies("ior", m.ior.as_ref().map(Spanned::span), dielectric)?;
         applies(
             "ior_outside",
@@ -589,6 +641,36 @@ impl TomlMaterials<'_> {
         let reflectance = match &m.reflectance {
             Some(v) => {
                 Some(env.spectrum(v, SpectrumRole::Reflectance, &what("reflectance"), warnings)?)
+            }
+            None => None,
+        };
+        let specular = match &m.specular {
+            Some(v) => {
+                Some(env.spectrum(v, SpectrumRole::Reflectance, &what("specular"), warnings)?)
+            }
+            None => None,
+        };
+        let eta = match &m.eta {
+            Some(v) => Some(env.spectrum(v, SpectrumRole::Absorption, &what("eta"), warnings)?),
+            None => None,
+        };
+        let extinction = match &m.k {
+            Some(v) => Some(env.spectrum(v, SpectrumRole::Absorption, &what("k"), warnings)?),
+            None => None,
+        };
+        let roughness = match &m.roughness {
+            Some(v) if v.get_ref().is_finite() && (0.0..=1.0).contains(v.get_ref()) => {
+                Some(*v.get_ref() as f32)
+            }
+            Some(v) => {
+                return Err(toml.error(
+                    &v.span(),
+                    SceneErrorKind::OutOfRange(format!(
+                        "{}: {} must lie in [0, 1] (GGX α)",
+                        what("roughness"),
+                        v.get_ref()
+                    )),
+                ));
             }
             None => None,
         };
@@ -645,10 +727,31 @@ impl TomlMaterials<'_> {
             None => (None, None),
         };
         let base_reflectance = match &base_surface {
-            Some(SurfaceDesc::Diffuse { reflectance } | SurfaceDesc::Mirror { reflectance }) => {
-                Some(reflectance.clone())
-            }
+            Some(
+                SurfaceDesc::Diffuse { reflectance }
+                | SurfaceDesc::Mirror { reflectance }
+                | SurfaceDesc::Glossy { reflectance, .. },
+            ) => Some(reflectance.clone()),
             _ => None,
+        };
+        let base_roughness = match &base_surface {
+            Some(
+                SurfaceDesc::RoughConductor { roughness, .. }
+                | SurfaceDesc::RoughDielectric { roughness, .. }
+                | SurfaceDesc::Glossy { roughness, .. },
+            ) => Some(*roughness),
+            _ => None,
+        };
+        let needs_roughness = || {
+            roughness.or(base_roughness).ok_or_else(|| {
+                bad(
+                    &entry.span(),
+                    format!(
+                        "material `{name}`: a {} material needs `roughness` (GGX α in [0, 1])",
+                        kind.name()
+                    ),
+                )
+            })
         };
         let surface = match kind {
             SurfaceKind::Diffuse => SurfaceDesc::Diffuse {
@@ -664,13 +767,97 @@ impl TomlMaterials<'_> {
                     .or(base_reflectance)
                     .unwrap_or(Spectrum::Constant(1.0)),
             },
-            SurfaceKind::Dielectric => {
+            SurfaceKind::RoughConductor => {
+                let fresnel = match (reflectance, &m.conductor, eta, extinction) {
+                    (Some(r), None, None, None) => ConductorFresnel::Reflectance(r),
+                    (None, Some(metal), None, None) => {
+                        let found = Metal::parse(metal.get_ref()).ok_or_else(|| {
+                            bad(
+                                &metal.span(),
+                                format!(
+                                    "{}: unknown metal `{}` (measured tables: {})",
+                                    what("conductor"),
+                                    metal.get_ref(),
+                                    Metal::ALL.map(Metal::symbol).join(", ")
+                                ),
+                            )
+                        })?;
+                        let (eta, k) = found.index();
+                        ConductorFresnel::Index { eta, k }
+                    }
+                    (None, None, Some(eta), Some(k)) => ConductorFresnel::Index { eta, k },
+                    (None, None, None, None) => match base_surface {
+                        Some(SurfaceDesc::RoughConductor { fresnel, .. }) => fresnel,
+                        _ => ConductorFresnel::Reflectance(Spectrum::Constant(1.0)),
+                    },
+                    _ => {
+                        return Err(bad(
+                            &entry.span(),
+                            format!(
+                                "material `{name}`: give one of `reflectance`, `conductor` \
+                                 (a metal) or both `eta` and `k`"
+                            ),
+                        ));
+                    }
+                };
+                SurfaceDesc::RoughConductor {
+                    roughness: needs_roughness()?,
+                    fresnel,
+                }
+            }
+            SurfaceKind::Glossy => {
+                let base_specular = match &base_surface {
+                    Some(SurfaceDesc::Glossy { specular, .. }) => Some(specular.clone()),
+                    _ => None,
+                };
+                let reflectance = reflectance.or(base_reflectance).ok_or_else(|| {
+                    bad(
+                        &entry.span(),
+                        format!("material `{name}`: a glossy material needs `reflectance`"),
+                    )
+                })?;
+                let specular = specular.or(base_specular).ok_or_else(|| {
+                    bad(
+                        &entry.span(),
+                        format!("material `{name}`: a glossy material needs `specular`"),
+                    )
+                })?;
+                let worst = (0..=470)
+                    .map(|i| {
+                        let l = 360.0 + i as f32;
+                        reflectance.eval(l) + specular.eval(l)
+                    })
+                    .fold(0.0f32, f32::max);
+                if worst > 1.0 + 1e-4 {
+                    return Err(bad(
+                        &entry.span(),
+                        format!(
+                            "material `{name}`: reflectance + specular reaches {worst:.3} > 1; a \
+                             glossy surface cannot reflect more than it receives"
+                        ),
+                    ));
+                }
+                SurfaceDesc::Glossy {
+                    reflectance,
+                    specular,
+                    roughness: needs_roughness()?,
+                }
+            }
+            SurfaceKind::Dielectric | SurfaceKind::RoughDielectric => {
                 let (base_ior, base_outside, base_absorption) = match base_surface {
-                    Some(SurfaceDesc::Dielectric {
-                        ior,
-                        ior_outside,
-                        absorption,
-                    }) => (ior, ior_outside, absorption),
+                    Some(
+                        SurfaceDesc::Dielectric {
+                            ior,
+                            ior_outside,
+                            absorption,
+                        }
+                        | SurfaceDesc::RoughDielectric {
+                            ior,
+                            ior_outside,
+                            absorption,
+                            ..
+                        },
+                    ) => (ior, ior_outside, absorption),
                     _ => (IorDesc::Constant(1.5), 1.0, None),
                 };
                 let ior = ior.unwrap_or(base_ior);
@@ -682,12 +869,22 @@ impl TomlMaterials<'_> {
                         toml.line(&entry.span())
                     ));
                 }
-                SurfaceDesc::Dielectric {
-                    ior,
-                    ior_outside,
-                    absorption: absorption
-                        .or(base_absorption)
-                        .filter(|a| a.max_value() > 0.0),
+                let absorption = absorption
+                    .or(base_absorption)
+                    .filter(|a| a.max_value() > 0.0);
+                if kind == SurfaceKind::RoughDielectric {
+                    SurfaceDesc::RoughDielectric {
+                        roughness: needs_roughness()?,
+                        ior,
+                        ior_outside,
+                        absorption,
+                    }
+                } else {
+                    SurfaceDesc::Dielectric {
+                        ior,
+                        ior_outside,
+                        absorption,
+                    }
                 }
             }
             SurfaceKind::Black => SurfaceDesc::Black,

@@ -5,6 +5,7 @@
 //! [`DenseSpectrum`] tables (1 nm over 360–830 nm) so evaluation on hot paths is one lerp.
 
 mod cie;
+mod conductors;
 mod sampled;
 mod spectrum;
 mod tables;
@@ -14,6 +15,7 @@ pub use cie::{
     CIE_Y_INTEGRAL, LUMINOUS_EFFICACY, XyzWeights, cie_xyz, luminance_of_rgb, rgb_to_xyz,
     spectrum_to_xyz, xyz_to_rgb,
 };
+pub use conductors::Metal;
 pub use sampled::{LAMBDA_MAX, LAMBDA_MIN, N_WAVELENGTHS, SampledSpectrum, Wavelengths};
-pub use spectrum::{DenseSpectrum, NamedIlluminant, Spectrum};
+pub use spectrum::{DenseSpectrum, NamedIlluminant, Spectrum, sigmoid_spectrum};
 pub use uplift::{UpliftError, rgb_illuminant_spectrum, rgb_reflectance_spectrum};

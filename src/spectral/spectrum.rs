@@ -172,7 +172,7 @@ fn planck(lambda_nm: f64, kelvin: f64) -> f64 {
 }
 
 #[inline]
-pub(super) fn sigmoid_spectrum(c: &[f32; 3], lambda: f32) -> f32 {
+pub fn sigmoid_spectrum(c: &[f32; 3], lambda: f32) -> f32 {
     let x = (lambda - LAMBDA_MIN) / (LAMBDA_MAX - LAMBDA_MIN);
     let z = (c[0] * x + c[1]) * x + c[2];
     if z.is_infinite() {

@@ -248,7 +248,7 @@ impl World {
             let diffuse: Vec<bool> = self
                 .tri_material
                 .iter()
-                .map(|&m| self.material(m).is_diffuse())
+                .map(|&m| self.material(m).gathers())
                 .collect();
             SurfaceBoundaries::build(&corners, &self.tri_normal, &diffuse, &self.accel)
         })
@@ -295,7 +295,11 @@ impl World {
             p,
             p_error,
             t: h.t,
-            geo: ShadingGeometry { ng, ns },
+            geo: ShadingGeometry {
+                ng,
+                ns,
+                uv: [0.0; 2],
+            },
             prim: h.prim,
             material: self.tri_material[h.prim as usize],
         })

@@ -1,6 +1,7 @@
 //! Shared helpers of the integration tests: programmatic scenes and small render drivers.
 #![allow(dead_code)]
 
+pub mod bsdfs;
 pub mod processes;
 
 use imphoton::film::{Film, FilmData};
