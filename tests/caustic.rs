@@ -39,6 +39,7 @@ fn caustic_scene() -> SceneDesc {
                 name: "light".into(),
                 surface: SurfaceDesc::Black,
                 emission: Some(Spectrum::Constant(20.0)),
+                reflectance_texture: None,
             },
         ],
         camera([0.0, 6.0, -6.0], [-0.3, 0.0, 0.3], 30.0, RES),

@@ -24,6 +24,7 @@ fn two_luminaires(res: u32) -> SceneDesc {
         name: "sky lamp".into(),
         surface: imphoton::scene::SurfaceDesc::Black,
         emission: Some(lamp.scaled(0.9)),
+        reflectance_texture: None,
     });
     // Corners p0, p0+u, p0+u+v with normal u × v = +y (away from the box).
     desc.meshes.push(quad(

@@ -82,11 +82,17 @@ fn content(scene: &SceneDesc) -> String {
     )
 }
 
-fn diffuse_count(scene: &SceneDesc) -> usize {
+/// Opaque reflectors: Lambertian, or glossy by the MTL Phong rule where `Ks` > 0.
+fn opaque_count(scene: &SceneDesc) -> usize {
     scene
         .materials
         .iter()
-        .filter(|m| matches!(m.surface, SurfaceDesc::Diffuse { .. }))
+        .filter(|m| {
+            matches!(
+                m.surface,
+                SurfaceDesc::Diffuse { .. } | SurfaceDesc::Glossy { .. }
+            )
+        })
         .count()
 }
 
@@ -95,8 +101,8 @@ fn exporter_style_cornell_boxes_are_diffuse_rooms_with_one_lamp() {
     for name in ["max-cornell", "blender-cornell"] {
         let scene = load_scene(&fixture(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(scene.triangle_count(), 32, "{name}");
-        // Tf 1 1 1, Ni 1.5, d 1, Tr 0 under illum 2 are no glass: every wall is Lambertian.
-        assert_eq!(diffuse_count(&scene), 3, "{name}: {:?}", scene.materials);
+        // Tf 1 1 1, Ni 1.5, d 1, Tr 0 under illum 2 are no glass: every wall is opaque.
+        assert_eq!(opaque_count(&scene), 3, "{name}: {:?}", scene.materials);
         let lamps: Vec<_> = scene
             .materials
             .iter()
@@ -114,7 +120,8 @@ fn exporter_style_cornell_boxes_are_diffuse_rooms_with_one_lamp() {
     let max = load_scene(&fixture("max-cornell")).unwrap();
     let said = |needle: &str| max.warnings.iter().any(|w| w.contains(needle));
     assert!(
-        said("`map_Kd` textures in 1 material (`Material#25`)"),
+        // The fixture's map is only a PNG signature: a warning, and the plain `Kd`.
+        said("is not a readable PNG or JPEG image") && said("`Material#25` uses its plain `Kd`"),
         "{:?}",
         max.warnings
     );
@@ -124,13 +131,27 @@ fn exporter_style_cornell_boxes_are_diffuse_rooms_with_one_lamp() {
         max.warnings
     );
     let blender = load_scene(&fixture("blender-cornell")).unwrap();
-    let gloss: Vec<_> = blender
+    // Blender writes Ks 0.5, Ns 225 on every wall: the Phong rule makes them glossy
+    // (α = √(2/227)), scaled where Kd + Ks exceeds 1 (white: 0.75 + 0.5), with a warning.
+    let glossy = blender
+        .materials
+        .iter()
+        .filter(|m| matches!(m.surface, SurfaceDesc::Glossy { roughness, .. } if (roughness - (2.0f32 / 227.0).sqrt()).abs() < 1e-6))
+        .count();
+    assert_eq!(glossy, 3, "{:?}", blender.materials);
+    let scaled: Vec<_> = blender
         .warnings
         .iter()
-        .filter(|w| w.contains("gloss"))
+        .filter(|w| w.contains("Kd + Ks reaches"))
         .collect();
-    assert_eq!(gloss.len(), 1, "{:?}", blender.warnings);
-    assert!(gloss[0].contains("3 materials") && gloss[0].contains("Lambertian"));
+    assert!(
+        scaled
+            .iter()
+            .any(|w| w.contains("`white`") && w.contains("scaled by")),
+        "{:?}",
+        blender.warnings
+    );
+    assert!(!blender.warnings.iter().any(|w| w.contains("Lambertian")));
 }
 
 #[test]

@@ -20,6 +20,7 @@ fn surface(name: &str, surface: SurfaceDesc) -> MaterialDesc {
         name: name.into(),
         surface,
         emission: None,
+        reflectance_texture: None,
     }
 }
 
@@ -72,6 +73,7 @@ pub fn glossy_room() -> SceneDesc {
                 name: "light".into(),
                 surface: SurfaceDesc::Black,
                 emission: Some(Spectrum::Constant(12.0)),
+                reflectance_texture: None,
             },
         ],
         camera([0.0, 1.6, -4.5], [0.0, 0.9, 0.0], 55.0, RES),
@@ -82,10 +84,22 @@ pub fn glossy_room() -> SceneDesc {
 fn the_glossy_room_has_materials_of_each_kind_of_vertex() {
     let world = World::from_desc(&glossy_room()).unwrap();
     let m = |i: usize| &world.materials[i];
-    assert!(m(0).gathers() && !m(0).is_lambertian(), "glossy paint gathers");
-    assert!(m(1).gathers() && !m(1).is_lambertian(), "rough aluminium gathers");
-    assert!(m(3).is_non_delta() && !m(3).gathers(), "a narrow lobe is passed through");
-    assert!(m(4).is_non_delta() && !m(4).gathers(), "rough transmission is passed through");
+    assert!(
+        m(0).gathers() && !m(0).is_lambertian(),
+        "glossy paint gathers"
+    );
+    assert!(
+        m(1).gathers() && !m(1).is_lambertian(),
+        "rough aluminium gathers"
+    );
+    assert!(
+        m(3).is_non_delta() && !m(3).gathers(),
+        "a narrow lobe is passed through"
+    );
+    assert!(
+        m(4).is_non_delta() && !m(4).gathers(),
+        "rough transmission is passed through"
+    );
 }
 
 #[test]
@@ -120,7 +134,10 @@ fn path_tracing_and_imphotons_agree_on_a_glossy_room() {
         let se = (p_se * p_se + i_se * i_se).sqrt();
         eprintln!("glossy room: path {p:.4} ± {p_se:.4}, imphoton ({name}) {i:.4} ± {i_se:.4}");
         assert!(4.5 * se < 0.05 * p, "{name}: bound too loose: ±{se}");
-        assert!((p - i).abs() < 4.5 * se, "path {p} vs imphoton ({name}) {i} ± {se}");
+        assert!(
+            (p - i).abs() < 4.5 * se,
+            "path {p} vs imphoton ({name}) {i} ± {se}"
+        );
         let cmp = compare_films(&path, &films[0]).expect("comparable films");
         eprintln!(
             "glossy room, per pixel ({name}): mean z² {:.3} (expected {:.3}), {:.2} σ over {} blocks",
@@ -129,6 +146,9 @@ fn path_tracing_and_imphotons_agree_on_a_glossy_room() {
             cmp.sigmas(),
             cmp.blocks
         );
-        assert!(cmp.consistent(4.5), "{name}: per-pixel disagreement {cmp:?}");
+        assert!(
+            cmp.consistent(4.5),
+            "{name}: per-pixel disagreement {cmp:?}"
+        );
     }
 }

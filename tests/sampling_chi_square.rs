@@ -315,6 +315,7 @@ fn lambertian_sampling_fits_its_own_pdf() {
                 reflectance: Spectrum::Constant(0.5),
             },
             emission: None,
+            reflectance_texture: None,
         },
         1.0,
     );
@@ -408,6 +409,7 @@ fn emitters() -> (Vec<[Vec3; 3]>, Vec<Vec3>, LightSet) {
                 name: "emitter".into(),
                 surface: SurfaceDesc::Black,
                 emission: radiance.map(Spectrum::Constant),
+                reflectance_texture: None,
             },
             1.0,
         )

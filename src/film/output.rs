@@ -1,6 +1,6 @@
 //! Image files: EXR (linear Rec.709 beauty, luminance, extra layers, metadata) written
 //! atomically, EXR reading (references, single channels), and PNG files — the exposed sRGB
-//! preview and any 8-bit picture — with a dependency-free encoder.
+//! preview and any 8-bit picture — through the `image` crate's PNG encoder.
 
 use super::LUMINANCE_CHANNEL;
 use super::exposure::{ChosenExposure, Exposure, choose_exposure, exposed_srgb8};
@@ -9,6 +9,7 @@ use exr::prelude::{
     AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image, Layer, LayerAttributes,
     SmallVec, Text, WritableImage,
 };
+use image::ImageEncoder;
 use std::fmt;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -274,7 +275,8 @@ pub fn write_png(
     Ok(chosen)
 }
 
-/// Writes 8-bit sRGB pixels (row-major RGB, `3 · width · height` bytes) as a PNG, atomically.
+/// Writes 8-bit sRGB pixels (row-major RGB, `3 · width · height` bytes) as a PNG
+/// (deflate-compressed, through the `image` crate), atomically.
 pub fn write_png_rgb8(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(), ImageError> {
     let (w, h) = (width as usize, height as usize);
     if rgb.len() != 3 * w * h {
@@ -283,12 +285,13 @@ pub fn write_png_rgb8(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Resul
             found: (rgb.len() as u32 / 3, 1),
         });
     }
-    let mut raw = Vec::with_capacity(h * (1 + 3 * w));
-    for row in rgb.chunks_exact(3 * w.max(1)).take(h) {
-        raw.push(0u8); // filter: none
-        raw.extend_from_slice(row);
-    }
-    let png = png_bytes(width, height, &raw);
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(rgb, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| ImageError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
     write_atomically(path, |tmp| {
         std::fs::File::create(tmp)
             .and_then(|mut f| f.write_all(&png))
@@ -297,68 +300,6 @@ pub fn write_png_rgb8(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Resul
                 source,
             })
     })
-}
-
-/// A PNG of 8-bit RGB scanlines (each prefixed by its filter byte), zlib with stored blocks.
-fn png_bytes(width: u32, height: u32, scanlines: &[u8]) -> Vec<u8> {
-    fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
-        out.extend((data.len() as u32).to_be_bytes());
-        let start = out.len();
-        out.extend(kind);
-        out.extend(data);
-        let crc = crc32(&out[start..]);
-        out.extend(crc.to_be_bytes());
-    }
-    let mut ihdr = Vec::with_capacity(13);
-    ihdr.extend(width.to_be_bytes());
-    ihdr.extend(height.to_be_bytes());
-    ihdr.extend([8, 2, 0, 0, 0]); // 8-bit, truecolour, deflate, no filter set, no interlace
-    let mut zlib = vec![0x78, 0x01];
-    let mut blocks = scanlines.chunks(65_535).peekable();
-    if blocks.peek().is_none() {
-        zlib.extend([1, 0, 0, 0xFF, 0xFF]);
-    }
-    while let Some(block) = blocks.next() {
-        zlib.push(u8::from(blocks.peek().is_none()));
-        let len = block.len() as u16;
-        zlib.extend(len.to_le_bytes());
-        zlib.extend((!len).to_le_bytes());
-        zlib.extend(block);
-    }
-    zlib.extend(adler32(scanlines).to_be_bytes());
-    let mut out = vec![0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1A, b'\n'];
-    chunk(&mut out, b"IHDR", &ihdr);
-    chunk(&mut out, b"IDAT", &zlib);
-    chunk(&mut out, b"IEND", &[]);
-    out
-}
-
-fn crc32(data: &[u8]) -> u32 {
-    let mut crc = 0xFFFF_FFFFu32;
-    for &b in data {
-        crc ^= b as u32;
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 {
-                (crc >> 1) ^ 0xEDB8_8320
-            } else {
-                crc >> 1
-            };
-        }
-    }
-    !crc
-}
-
-fn adler32(data: &[u8]) -> u32 {
-    let (mut a, mut b) = (1u32, 0u32);
-    for chunk in data.chunks(5552) {
-        for &x in chunk {
-            a += x as u32;
-            b += a;
-        }
-        a %= 65_521;
-        b %= 65_521;
-    }
-    (b << 16) | a
 }
 
 #[cfg(test)]
@@ -434,22 +375,23 @@ mod tests {
     }
 
     #[test]
-    fn png_checksums_match_known_values() {
-        assert_eq!(crc32(b"IEND"), 0xAE42_6082);
-        assert_eq!(adler32(b"Wikipedia"), 0x11E6_0398);
+    fn png_previews_decode_to_the_pixels_written_and_are_compressed() {
         let path = temp("preview.png");
         let image = RgbImage {
             width: 300,
-            height: 300,
-            pixels: vec![[0.5, 0.2, 1.5]; 90_000],
+            height: 200,
+            pixels: vec![[0.5, 0.2, 1.5]; 60_000],
         };
         write_png(&path, &image, Exposure::Stops(0.0)).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         std::fs::remove_file(&path).unwrap();
         assert_eq!(&bytes[1..4], b"PNG");
-        assert!(
-            bytes.len() > 270_000,
-            "stored blocks hold the raw scanlines"
-        );
+        // A flat image deflates to a small fraction of its 180 kB of scanlines.
+        assert!(bytes.len() < 20_000, "{} bytes", bytes.len());
+        let decoded = image::load_from_memory(&bytes).unwrap().to_rgb8();
+        assert_eq!((decoded.width(), decoded.height()), (300, 200));
+        let chosen = choose_exposure(&image, Exposure::Stops(0.0));
+        let expected = exposed_srgb8(&image, &chosen);
+        assert_eq!(decoded.as_raw(), &expected);
     }
 }

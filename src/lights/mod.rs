@@ -331,6 +331,7 @@ mod tests {
                 name: "e".into(),
                 surface: SurfaceDesc::Black,
                 emission: Some(Spectrum::Constant(scale)),
+                reflectance_texture: None,
             },
             1.0,
         )
@@ -364,6 +365,7 @@ mod tests {
                     name: "d".into(),
                     surface: SurfaceDesc::Black,
                     emission: None,
+                    reflectance_texture: None,
                 },
                 1.0,
             ),
@@ -401,6 +403,7 @@ mod tests {
                 name: "d".into(),
                 surface: SurfaceDesc::Black,
                 emission: None,
+                reflectance_texture: None,
             },
             1.0,
         );

@@ -173,6 +173,22 @@ fn bake_absorption(
         .map(|a| DenseSpectrum::bake(&a.clone().scaled(1.0 / units_per_scene_unit)))
 }
 
+/// The diffuse reflectance of a material: its texture where it has one, else `spectrum`.
+fn diffuse_reflectance(desc: &MaterialDesc, spectrum: &Spectrum) -> Reflectance {
+    desc.reflectance_texture
+        .as_ref()
+        .and_then(|t| {
+            let texture = &t.texture;
+            SpectralTexture::new(texture.width, texture.height, texture.coeffs.clone()).map(
+                |texture| Reflectance::Texture {
+                    texture: std::sync::Arc::new(texture),
+                    scale: t.scale,
+                },
+            )
+        })
+        .unwrap_or_else(|| Reflectance::Uniform(DenseSpectrum::bake(spectrum)))
+}
+
 impl Material {
     /// A material of `bsdf` (flags derived from it).
     pub fn new(name: impl Into<String>, bsdf: Bsdf, emission: Option<DenseSpectrum>) -> Self {
@@ -202,7 +218,7 @@ impl Material {
     pub fn from_desc(desc: &MaterialDesc, units_per_scene_unit: f32) -> Self {
         let bsdf = match &desc.surface {
             SurfaceDesc::Diffuse { reflectance } => Bsdf::Lambertian(Lambertian {
-                reflectance: Reflectance::Uniform(DenseSpectrum::bake(reflectance)),
+                reflectance: diffuse_reflectance(desc, reflectance),
             }),
             SurfaceDesc::Mirror { reflectance } => Bsdf::Mirror(Mirror {
                 reflectance: DenseSpectrum::bake(reflectance),
@@ -268,7 +284,7 @@ impl Material {
                 specular,
                 roughness,
             } => Bsdf::Glossy(Glossy::new(
-                Reflectance::Uniform(DenseSpectrum::bake(reflectance)),
+                diffuse_reflectance(desc, reflectance),
                 DenseSpectrum::bake(specular),
                 *roughness,
             )),

@@ -10,7 +10,11 @@ use std::sync::Arc;
 #[derive(Clone, Debug)]
 pub enum Reflectance {
     Uniform(DenseSpectrum),
-    Texture(Arc<SpectralTexture>),
+    /// A texture's reflectances times `scale`.
+    Texture {
+        texture: Arc<SpectralTexture>,
+        scale: f32,
+    },
 }
 
 impl Reflectance {
@@ -19,7 +23,7 @@ impl Reflectance {
     pub fn sample(&self, uv: [f32; 2], wl: &Wavelengths) -> SampledSpectrum {
         match self {
             Self::Uniform(s) => s.sample(wl),
-            Self::Texture(t) => t.sample(uv, wl),
+            Self::Texture { texture, scale } => texture.sample(uv, wl) * *scale,
         }
     }
 
@@ -27,7 +31,7 @@ impl Reflectance {
     pub fn max_value(&self) -> f32 {
         match self {
             Self::Uniform(s) => s.max_value(),
-            Self::Texture(t) => t.max_value,
+            Self::Texture { texture, scale } => texture.max_value * scale,
         }
     }
 }

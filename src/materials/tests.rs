@@ -10,6 +10,7 @@ fn material(surface: SurfaceDesc) -> Material {
             name: "test".into(),
             surface,
             emission: None,
+            reflectance_texture: None,
         },
         1.0,
     )

@@ -254,6 +254,7 @@ fn build_material(
                 reflectance: Spectrum::Constant(DEFAULT_GREY),
             },
             emission: None,
+            reflectance_texture: None,
         }),
         MaterialKey::Scene(name) => match scene_materials {
             Some(scene) => scene.build(name, None, warnings),
@@ -347,6 +348,8 @@ fn place_model(
     let mut remap = vec![u32::MAX; positions.len()];
     let mut compact_positions = Vec::with_capacity(positions.len());
     let mut compact_normals = Vec::with_capacity(normals.len());
+    let uvs_kept = model.uvs.len() == positions.len();
+    let mut compact_uvs = Vec::with_capacity(if uvs_kept { positions.len() } else { 0 });
     for t in &mut kept {
         for i in t.iter_mut() {
             let old = *i as usize;
@@ -359,6 +362,9 @@ fn place_model(
                 if let Some(n) = normals.get(old) {
                     compact_normals.push(*n);
                 }
+                if uvs_kept && let Some(t) = model.uvs.get(old) {
+                    compact_uvs.push(*t);
+                }
             }
             *i = *slot;
         }
@@ -370,6 +376,7 @@ fn place_model(
             normals: compact_normals,
             triangles: kept,
             material,
+            uvs: compact_uvs,
         }),
         dropped,
     ))

@@ -2,6 +2,7 @@
 
 use crate::spectral::Spectrum;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A whole scene, validated, in the file's own units. Knows nothing of rendering.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -32,6 +33,10 @@ pub struct MeshDesc {
     pub normals: Vec<[f32; 3]>,
     /// Vertex indices into `positions`; every index is in range and every triangle has area.
     pub triangles: Vec<[u32; 3]>,
+    /// Empty, or one texture coordinate (u, v; v up the image, the OBJ convention) per
+    /// position.
+    #[serde(default)]
+    pub uvs: Vec<[f32; 2]>,
     /// Index into [`SceneDesc::materials`].
     pub material: u32,
 }
@@ -43,6 +48,32 @@ pub struct MaterialDesc {
     /// Emitted spectral radiance (already multiplied by any emission scale), from the side the
     /// geometric normal `(v1−v0)×(v2−v0)` points to. `None` for non-emitters.
     pub emission: Option<Spectrum>,
+    /// A texture that replaces the diffuse reflectance (of a diffuse or glossy surface),
+    /// looked up at the mesh's texture coordinates.
+    #[serde(default)]
+    pub reflectance_texture: Option<TextureRef>,
+}
+
+/// A texture as one material uses it: its texels' reflectances times `scale` (below 1 where
+/// the MTL Phong rule scales `Kd` + `Ks` down to 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TextureRef {
+    pub texture: Arc<TextureDesc>,
+    pub scale: f32,
+}
+
+/// A reflectance texture: texels decoded from sRGB and uplifted to spectra once, at load.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TextureDesc {
+    /// The image file, as messages name it.
+    pub source: String,
+    pub width: u32,
+    pub height: u32,
+    /// Per texel, row by row from the top of the image: the coefficients of the smooth
+    /// sigmoid spectrum ([`Spectrum::Sigmoid`]) whose colour is the texel's linear colour.
+    pub coeffs: Vec<[f32; 3]>,
+    /// The largest linear Rec.709 value of each channel over the texels.
+    pub max_linear: [f32; 3],
 }
 
 /// How a surface scatters light.

@@ -146,15 +146,17 @@ mod obj;
 mod source;
 mod spectra;
 mod statements;
+mod texture;
 mod toml_scene;
 
 pub use camera::{camera_override_text, parse_camera_override};
 pub use desc::{
     CameraDesc, ConductorFresnel, Framing, FramingView, IorDesc, MaterialDesc, MeshDesc,
-    RenderDefaults, SceneDesc, SurfaceDesc,
+    RenderDefaults, SceneDesc, SurfaceDesc, TextureDesc, TextureRef,
 };
 pub use error::{SceneError, SceneErrorKind};
 pub use source::{DiskSource, FileSource, MemorySource};
+pub use texture::{srgb_to_linear, texture_from_srgb8};
 
 use source::{read_foreign_text, read_text};
 use std::path::Path;

@@ -2,14 +2,16 @@
 //! panics on short colour lines), the `illum` rules that turn an MTL material into a
 //! [`MaterialDesc`], and the warnings that say what those rules approximate.
 
-use super::desc::{IorDesc, MaterialDesc, SurfaceDesc};
+use super::desc::{IorDesc, MaterialDesc, SurfaceDesc, TextureDesc, TextureRef};
 use super::error::{SceneError, SceneErrorKind};
 use super::source::{FileSource, Found, display_name, locate};
 use super::statements::{Language, Skipped, clean_statements};
+use super::texture::load_texture;
 use crate::spectral::{Spectrum, rgb_illuminant_spectrum, rgb_reflectance_spectrum};
 use std::borrow::Cow;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
+use std::sync::Arc;
 
 /// Reflectance of objects that name no material, and of MTL materials without `Kd`.
 pub(super) const DEFAULT_GREY: f32 = 0.5;
@@ -25,6 +27,8 @@ pub(super) struct MtlMaterial {
     pub name: String,
     pub lines: MtlLines,
     pub data: tobj::Material,
+    /// The decoded `map_Kd`, when it names a readable PNG or JPEG.
+    pub diffuse_texture: Option<Arc<TextureDesc>>,
 }
 
 /// Line of the `newmtl` and of each key the conversion looks at, and the texture maps.
@@ -153,7 +157,7 @@ pub(super) fn parse_mtl(
         )
     })?;
     let mut records = scanned.records.into_iter();
-    let materials: Vec<MtlMaterial> = materials
+    let mut materials: Vec<MtlMaterial> = materials
         .into_iter()
         .map(|data| {
             // tobj keeps every named `newmtl` in order, as the scan does; match by name anyway.
@@ -166,12 +170,50 @@ pub(super) fn parse_mtl(
                 name: data.name.clone(),
                 lines,
                 data,
+                diffuse_texture: None,
             }
         })
         .collect();
     note_approximations(file, &materials, warnings);
     note_texture_files(source, path, &materials, warnings);
+    load_diffuse_textures(source, path, &mut materials, warnings);
     Ok(materials)
+}
+
+/// Decodes each `map_Kd` once per file it names (missing files were warned about already);
+/// an unreadable one is a warning, and its materials keep their plain `Kd`.
+fn load_diffuse_textures(
+    source: &dyn FileSource,
+    path: &Path,
+    materials: &mut [MtlMaterial],
+    warnings: &mut Vec<String>,
+) {
+    let mut loaded: Vec<(String, Option<Arc<TextureDesc>>)> = Vec::new();
+    for m in materials.iter_mut() {
+        let Some((_, name, line)) = m.lines.textures.iter().find(|(k, _, _)| k == "map_Kd") else {
+            continue;
+        };
+        if let Some((_, t)) = loaded.iter().find(|(n, _)| n == name) {
+            m.diffuse_texture = t.clone();
+            continue;
+        }
+        let found = match locate(source, path, name) {
+            Found::Exact(p) | Found::Elsewhere { path: p, .. } => Some(p),
+            Found::Missing(_) => None,
+        };
+        let texture = found.and_then(|p| match load_texture(source, &p) {
+            Ok(t) => Some(Arc::new(t)),
+            Err(msg) => {
+                warnings.push(format!(
+                    "{}:{line}: {msg}; material `{}` uses its plain `Kd`",
+                    m.file, m.name
+                ));
+                None
+            }
+        });
+        loaded.push((name.clone(), texture.clone()));
+        m.diffuse_texture = texture;
+    }
 }
 
 /// Materials of one file that share a property, for one warning naming a few of them.
@@ -212,15 +254,11 @@ impl Grouped {
 
 /// One warning per kind of approximation the MTL rules make in this file.
 fn note_approximations(file: &str, materials: &[MtlMaterial], warnings: &mut Vec<String>) {
-    let mut gloss = Grouped::default();
     let mut opaque_dissolve = Grouped::default();
     let mut implicit_glass = Grouped::default();
     let mut glass_filter = Grouped::default();
     let mut odd_illum = Grouped::default();
     for m in materials {
-        if m.has_gloss() {
-            gloss.add(m, m.lines.ks);
-        }
         match (m.kind(), m.illum()) {
             (MtlKind::Opaque, Some(0..=2)) if m.is_see_through() => {
                 let line = m.dissolve().and_then(|(_, line, _)| line);
@@ -237,12 +275,6 @@ fn note_approximations(file: &str, materials: &[MtlMaterial], warnings: &mut Vec
             _ => {}
         }
     }
-    gloss.warn(
-        file,
-        "`Ks`/`Ns` gloss",
-        "approximated as Lambertian `Kd` (glossy materials are not implemented yet)",
-        warnings,
-    );
     opaque_dissolve.warn(
         file,
         "`d` < 1 (or `Tr` > 0) under illum 0–2",
@@ -269,7 +301,8 @@ fn note_approximations(file: &str, materials: &[MtlMaterial], warnings: &mut Vec
     );
     let mut maps: Vec<(&str, Grouped)> = Vec::new();
     for m in materials {
-        for (key, _, line) in &m.lines.textures {
+        // `map_Kd` is rendered; only its unreadable files are warned about.
+        for (key, _, line) in m.lines.textures.iter().filter(|(k, _, _)| k != "map_Kd") {
             match maps.iter_mut().find(|(k, _)| k == key) {
                 Some((_, g)) => g.add(m, Some(*line)),
                 None => {
@@ -282,8 +315,7 @@ fn note_approximations(file: &str, materials: &[MtlMaterial], warnings: &mut Vec
     }
     for (key, group) in maps {
         let consequence = match key {
-            "map_Kd" => "not supported yet; the surfaces use their plain `Kd` (Lambertian)",
-            "map_Ks" | "map_Ns" => "not supported yet; gloss is approximated as Lambertian `Kd`",
+            "map_Ks" | "map_Ns" => "not supported; the gloss uses the plain `Ks` and `Ns`",
             "map_d" | "map_Tr" => "not supported (alpha cut-outs); the surfaces stay opaque",
             "map_Bump" | "bump" | "norm" | "disp" => "bump and normal maps are ignored",
             "map_Ka" => "ambient maps have no part in physically based light; ignored",
@@ -589,6 +621,7 @@ pub(super) fn material_from_mtl(
             .map_err(|msg| located(m.lines.tf, SceneErrorKind::OutOfRange(msg)))?;
     }
 
+    let mut texture_scale = 1.0;
     let surface = match m.kind() {
         MtlKind::Mirror => {
             let ks = match m.data.specular {
@@ -635,16 +668,106 @@ pub(super) fn material_from_mtl(
         }
         // A lamp that gives only `Ke` is an emitter, not a grey wall that glows.
         MtlKind::Opaque if m.data.diffuse.is_none() && emission.is_some() => SurfaceDesc::Black,
+        MtlKind::Opaque if m.has_gloss() => {
+            let (surface, scale) = phong(m, warnings)?;
+            texture_scale = scale;
+            surface
+        }
         MtlKind::Opaque => match diffuse_reflectance(m, warnings)? {
             Some(rho) => SurfaceDesc::Diffuse { reflectance: rho },
+            // A texture replaces `Kd`, black or not.
+            None if m.diffuse_texture.is_some() => SurfaceDesc::Diffuse {
+                reflectance: Spectrum::Constant(DEFAULT_GREY),
+            },
             None => SurfaceDesc::Black,
         },
+    };
+    let reflectance_texture = match (&surface, &m.diffuse_texture) {
+        (SurfaceDesc::Diffuse { .. } | SurfaceDesc::Glossy { .. }, Some(texture)) => {
+            Some(TextureRef {
+                texture: texture.clone(),
+                scale: texture_scale,
+            })
+        }
+        _ => None,
     };
     Ok(MaterialDesc {
         name: m.name.clone(),
         surface,
         emission,
+        reflectance_texture,
     })
+}
+
+/// The MTL Phong rule, one exact rule any renderer can reproduce: an opaque model with
+/// `Ks` > 0 is `Kd`·Lambert + `Ks`·GGX (no Fresnel, lobe reflectance 1) with
+/// α = √(2 / (`Ns` + 2)) (`Ns` missing or negative: 0, so α = 1); where a channel of
+/// `Kd` + `Ks` exceeds 1 both are scaled by 1 / max(`Kd` + `Ks`), with a warning.
+///
+/// With a `map_Kd` the texture takes `Kd`'s place, and the scale comes from its brightest
+/// linear channel: the texture's reflectances are multiplied by the scale this returns.
+fn phong(m: &MtlMaterial, warnings: &mut Vec<String>) -> Result<(SurfaceDesc, f32), SceneError> {
+    let line = m.lines.ks.unwrap_or(m.lines.newmtl);
+    let what = format!("material `{}`", m.name);
+    let kd = m.data.diffuse.unwrap_or([DEFAULT_GREY; 3]);
+    let rule_kd = m.diffuse_texture.as_ref().map_or(kd, |t| t.max_linear);
+    let ks = m.data.specular.unwrap_or([0.0; 3]);
+    for (rgb, key, key_line) in [(kd, "Kd", m.lines.kd), (ks, "Ks", m.lines.ks)] {
+        check_colour(rgb, &format!("{what}: {key}")).map_err(|msg| {
+            SceneError::at(
+                &m.file,
+                key_line.unwrap_or(m.lines.newmtl),
+                SceneErrorKind::OutOfRange(msg),
+            )
+        })?;
+    }
+    if m.data.diffuse.is_none() && m.diffuse_texture.is_none() {
+        warnings.push(format!(
+            "{}:{}: material `{}` has no Kd; using grey {DEFAULT_GREY}",
+            m.file, m.lines.newmtl, m.name
+        ));
+    }
+    let sum = [0, 1, 2].map(|c| rule_kd[c] + ks[c]);
+    let largest = sum.iter().copied().fold(0.0f32, f32::max);
+    let (kd, ks) = if largest > 1.0 {
+        warnings.push(format!(
+            "{}:{line}: {what}: Kd + Ks reaches {largest} in a channel; both scaled by 1/{largest} \
+             so the surface reflects at most what it receives",
+            m.file
+        ));
+        (kd.map(|c| c / largest), ks.map(|c| c / largest))
+    } else {
+        (kd, ks)
+    };
+    let texture_scale = 1.0 / largest.max(1.0);
+    let ns = m
+        .data
+        .shininess
+        .filter(|n| n.is_finite())
+        .unwrap_or(0.0)
+        .max(0.0);
+    let uplift = |rgb: [f32; 3], key: &str| {
+        rgb_reflectance_spectrum(rgb).map_err(|e| {
+            SceneError::at(
+                &m.file,
+                line,
+                SceneErrorKind::OutOfRange(format!("{what}: {key}: {e}")),
+            )
+        })
+    };
+    Ok((
+        SurfaceDesc::Glossy {
+            reflectance: uplift(kd, "Kd")?,
+            specular: uplift(ks, "Ks")?,
+            roughness: phong_roughness(ns),
+        },
+        texture_scale,
+    ))
+}
+
+/// The GGX roughness the Phong rule gives a Phong exponent: α = √(2 / (Ns + 2)).
+pub(super) fn phong_roughness(ns: f32) -> f32 {
+    (2.0 / (ns.max(0.0) + 2.0)).sqrt()
 }
 
 /// `Kd` as a reflectance (`None` when black); grey with a warning when the material has none.
@@ -856,6 +979,61 @@ mod tests {
     }
 
     #[test]
+    fn phong_gloss_is_kd_lambert_plus_ks_ggx_with_alpha_from_ns() {
+        let m = one("newmtl p\nKd 0.5 0.5 0.5\nKs 0.3 0.3 0.3\nNs 98\nillum 2\n");
+        match m.surface {
+            SurfaceDesc::Glossy {
+                reflectance: Spectrum::Constant(kd),
+                specular: Spectrum::Constant(ks),
+                roughness,
+            } => {
+                assert_eq!((kd, ks), (0.5, 0.3));
+                // α = √(2 / (98 + 2)) = √0.02.
+                assert!((roughness - 0.02f32.sqrt()).abs() < 1e-6, "{roughness}");
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(phong_roughness(0.0), 1.0);
+        assert!((phong_roughness(1000.0) - (2.0f32 / 1002.0).sqrt()).abs() < 1e-7);
+        // No gloss without Ks, and none under illum 1.
+        assert!(is_diffuse(&one(
+            "newmtl d\nKd 0.5 0.5 0.5\nKs 0 0 0\nNs 50\nillum 2\n"
+        )));
+        assert!(is_diffuse(&one(
+            "newmtl d\nKd 0.5 0.5 0.5\nKs 0.5 0.5 0.5\nillum 1\n"
+        )));
+    }
+
+    #[test]
+    fn phong_kd_plus_ks_above_one_scales_both_by_the_largest_channel_with_a_warning() {
+        let mut w = Vec::new();
+        let mats = parse(
+            "newmtl p\nKd 0.8 0.4 0.2\nKs 0.4 0.4 0.4\nNs 10\nillum 2\n",
+            &mut w,
+        )
+        .unwrap();
+        let m = material_from_mtl(&mats[0], &mut w).unwrap();
+        let SurfaceDesc::Glossy {
+            reflectance,
+            specular: Spectrum::Constant(ks),
+            ..
+        } = m.surface
+        else {
+            panic!("{:?}", m.surface);
+        };
+        // max(Kd + Ks) = 1.2: Ks 0.4 / 1.2, Kd's red channel 0.8 / 1.2.
+        assert!((ks - 0.4 / 1.2).abs() < 1e-6, "{ks}");
+        // The uplifted Kd (0.67, 0.33, 0.17) is darker than the unscaled one.
+        let unscaled = rgb_reflectance_spectrum([0.8, 0.4, 0.2]).unwrap();
+        assert!(reflectance.eval(610.0) < unscaled.eval(610.0) - 0.05);
+        assert!(
+            w.iter()
+                .any(|s| s.contains("m.mtl:3") && s.contains("scaled by 1/1.2")),
+            "{w:?}"
+        );
+    }
+
+    #[test]
     fn gloss_and_textures_warn_once_per_file_naming_the_approximation() {
         let mut text = String::new();
         for i in 0..5 {
@@ -866,15 +1044,10 @@ mod tests {
         let mut w = Vec::new();
         let mats = parse(&text, &mut w).unwrap();
         assert_eq!(mats.len(), 5);
-        let gloss: Vec<_> = w.iter().filter(|s| s.contains("gloss")).collect();
-        assert_eq!(gloss.len(), 1, "{w:?}");
-        assert!(gloss[0].contains("in 5 materials") && gloss[0].contains("Lambertian"));
-        let maps: Vec<_> = w
-            .iter()
-            .filter(|s| s.contains("`map_Kd` textures"))
-            .collect();
-        assert_eq!(maps.len(), 1, "{w:?}");
-        assert!(maps[0].starts_with("m.mtl:5:"), "{}", maps[0]);
+        // Gloss is rendered (the Phong rule), not approximated: no warning.
+        assert!(!w.iter().any(|s| s.contains("Lambertian")), "{w:?}");
+        // `map_Kd` is rendered, not approximated: only its missing files are warned about.
+        assert!(!w.iter().any(|s| s.contains("`map_Kd` textures")), "{w:?}");
         // Missing texture files are one warning, named without their options.
         let missing: Vec<_> = w.iter().filter(|s| s.contains("not found")).collect();
         assert_eq!(missing.len(), 1, "{w:?}");
@@ -884,7 +1057,10 @@ mod tests {
             "{w:?}"
         );
         for m in &mats {
-            assert!(is_diffuse(&material_from_mtl(m, &mut w).unwrap()));
+            assert!(matches!(
+                material_from_mtl(m, &mut w).unwrap().surface,
+                SurfaceDesc::Glossy { .. }
+            ));
         }
     }
 

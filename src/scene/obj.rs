@@ -28,6 +28,8 @@ pub(super) struct ObjModel {
     /// Empty, or one (unnormalised) normal per position.
     pub normals: Vec<[f32; 3]>,
     pub triangles: Vec<[u32; 3]>,
+    /// Empty, or one texture coordinate per position.
+    pub uvs: Vec<[f32; 2]>,
 }
 
 /// An OBJ file and the materials of its MTL libraries.
@@ -220,12 +222,21 @@ pub(super) fn load_obj(
             .material_id
             .and_then(|id| directives.usemtl.get(id))
             .map(|(name, _)| name.clone());
+        let uvs = if mesh.texcoords.len() == 2 * vertex_count {
+            mesh.texcoords
+                .chunks_exact(2)
+                .map(|t| [t[0], t[1]])
+                .collect()
+        } else {
+            Vec::new()
+        };
         models.push(ObjModel {
             name: model.name,
             material,
             positions,
             normals,
             triangles,
+            uvs,
         });
     }
     if models.is_empty() {

@@ -7,7 +7,7 @@ use super::assemble::{
 use super::camera::{AUTO_FOV_DEG, DEFAULT_RESOLUTION, check_fov, check_pose, check_resolution};
 use super::desc::{
     CameraDesc, ConductorFresnel, Framing, FramingView, IorDesc, MaterialDesc, RenderDefaults,
-    SceneDesc, SurfaceDesc,
+    SceneDesc, SurfaceDesc, TextureRef,
 };
 use super::error::{Located, SceneError, SceneErrorKind};
 use super::obj::load_obj;
@@ -15,13 +15,23 @@ use super::source::{FileSource, display_name, read_foreign_text, resolve};
 use super::spectra::{
     SpectrumEnv, SpectrumLibrary, SpectrumRole, as_number, as_numbers, parse_ior,
 };
+use super::texture::load_texture;
 use crate::spectral::{Metal, Spectrum};
 use crate::util::parse_duration;
 use serde::Deserialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::ops::Range;
 use std::path::Path;
+use std::sync::Arc;
 use toml::{Spanned, Value};
+
+/// For a `{ texture = "file" }` value: `Some(Some(file))`, or `Some(None)` when the table
+/// names a texture wrongly (not a string, or other keys beside it); `None` for any other value.
+fn texture_file(value: &Value) -> Option<Option<&str>> {
+    let table = value.as_table()?;
+    let file = table.get("texture")?;
+    Some(file.as_str().filter(|_| table.len() == 1))
+}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields, expecting = "a scene file (TOML tables)")]
@@ -638,12 +648,45 @@ impl TomlMaterials<'_> {
             dielectric,
         )?;
 
+        let mut texture = None;
         let reflectance = match &m.reflectance {
+            Some(v) if texture_file(v.get_ref()).is_some() => {
+                if !matches!(kind, SurfaceKind::Diffuse | SurfaceKind::Glossy) {
+                    return Err(bad(
+                        &v.span(),
+                        format!(
+                            "{}: a texture is for diffuse and glossy materials, not {}",
+                            what("reflectance"),
+                            kind.name()
+                        ),
+                    ));
+                }
+                let file = texture_file(v.get_ref()).flatten().ok_or_else(|| {
+                    bad(
+                        &v.span(),
+                        format!(
+                            "{}: write {{ texture = \"file.png\" }} (a PNG or JPEG file, nothing else in the table)",
+                            what("reflectance")
+                        ),
+                    )
+                })?;
+                let loaded = load_texture(env.source, &resolve(env.scene_path, file))
+                    .map_err(|msg| bad(&v.span(), format!("{}: {msg}", what("reflectance"))))?;
+                // The plain reflectance stands for the texture's brightest channel (what the
+                // glossy energy check needs); the texture replaces it everywhere else.
+                let brightest = loaded.max_linear.iter().copied().fold(0.0f32, f32::max);
+                texture = Some(TextureRef {
+                    texture: Arc::new(loaded),
+                    scale: 1.0,
+                });
+                Some(Spectrum::Constant(brightest))
+            }
             Some(v) => {
                 Some(env.spectrum(v, SpectrumRole::Reflectance, &what("reflectance"), warnings)?)
             }
             None => None,
         };
+        let reflectance_given = reflectance.is_some();
         let specular = match &m.specular {
             Some(v) => {
                 Some(env.spectrum(v, SpectrumRole::Reflectance, &what("specular"), warnings)?)
@@ -722,9 +765,15 @@ impl TomlMaterials<'_> {
             None => None,
         };
 
-        let (base_surface, base_emission) = match base {
-            Some(b) => (Some(b.surface), b.emission),
-            None => (None, None),
+        let (base_surface, base_emission, base_texture) = match base {
+            Some(b) => (Some(b.surface), b.emission, b.reflectance_texture),
+            None => (None, None, None),
+        };
+        // A reflectance the table gives replaces the MTL's texture too.
+        let texture = if reflectance_given {
+            texture
+        } else {
+            base_texture
         };
         let base_reflectance = match &base_surface {
             Some(
@@ -904,6 +953,8 @@ impl TomlMaterials<'_> {
             name: name.to_string(),
             surface,
             emission: emission.filter(|e| e.max_value() > 0.0),
+            reflectance_texture: texture
+                .filter(|_| matches!(kind, SurfaceKind::Diffuse | SurfaceKind::Glossy)),
         })
     }
 }

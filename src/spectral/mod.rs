@@ -18,4 +18,6 @@ pub use cie::{
 pub use conductors::Metal;
 pub use sampled::{LAMBDA_MAX, LAMBDA_MIN, N_WAVELENGTHS, SampledSpectrum, Wavelengths};
 pub use spectrum::{DenseSpectrum, NamedIlluminant, Spectrum, sigmoid_spectrum};
-pub use uplift::{UpliftError, rgb_illuminant_spectrum, rgb_reflectance_spectrum};
+pub use uplift::{
+    UpliftError, rgb_illuminant_spectrum, rgb_reflectance_coefficients, rgb_reflectance_spectrum,
+};

@@ -195,6 +195,23 @@ pub fn rgb_reflectance_spectrum(rgb: [f32; 3]) -> Result<Spectrum, UpliftError> 
     })
 }
 
+/// The coefficients of the sigmoid spectrum [`rgb_reflectance_spectrum`] gives `rgb`; a grey
+/// `v` is the constant sigmoid `z = (2v − 1)/√(1 − (2v − 1)²)` (±∞ for black and white).
+pub fn rgb_reflectance_coefficients(rgb: [f32; 3]) -> Result<[f32; 3], UpliftError> {
+    Ok(match rgb_reflectance_spectrum(rgb)? {
+        Spectrum::Sigmoid { coeffs } => coeffs,
+        other => {
+            let t = (2.0 * other.eval(550.0) as f64 - 1.0).clamp(-1.0, 1.0);
+            let z = if t.abs() >= 1.0 {
+                f64::INFINITY.copysign(t)
+            } else {
+                t / (1.0 - t * t).sqrt()
+            };
+            [0.0, 0.0, z as f32]
+        }
+    })
+}
+
 /// An emission spectrum of colour `rgb` (any magnitude): a sigmoid at half the peak component
 /// times D65 normalised to unit luminance, scaled back up (pbrt-v4's RGBIlluminantSpectrum).
 pub fn rgb_illuminant_spectrum(rgb: [f32; 3]) -> Result<Spectrum, UpliftError> {

@@ -89,6 +89,9 @@ pub struct World {
     positions: Vec<Vec3>,
     /// Unit vertex normals, or zero where the mesh has none.
     normals: Vec<Vec3>,
+    /// Texture coordinates per vertex (zero where the mesh has none); empty when no mesh has
+    /// any, so untextured scenes neither store nor interpolate them.
+    uvs: Vec<[f32; 2]>,
     tris: Vec<[u32; 3]>,
     tri_material: Vec<u32>,
     /// Unit geometric normals, oriented to agree with vertex normals where those exist.
@@ -122,6 +125,8 @@ impl World {
         let n_verts: usize = desc.meshes.iter().map(|m| m.positions.len()).sum();
         let mut positions = Vec::with_capacity(n_verts);
         let mut normals = Vec::with_capacity(n_verts);
+        let any_uvs = desc.meshes.iter().any(|m| !m.uvs.is_empty());
+        let mut uvs = Vec::with_capacity(if any_uvs { n_verts } else { 0 });
         let mut tris = Vec::with_capacity(n_tris);
         let mut tri_material = Vec::with_capacity(n_tris);
         for mesh in &desc.meshes {
@@ -141,6 +146,13 @@ impl World {
                 );
             } else {
                 normals.extend(std::iter::repeat_n(Vec3::ZERO, mesh.positions.len()));
+            }
+            if any_uvs {
+                if mesh.uvs.len() == mesh.positions.len() {
+                    uvs.extend_from_slice(&mesh.uvs);
+                } else {
+                    uvs.extend(std::iter::repeat_n([0.0; 2], mesh.positions.len()));
+                }
             }
             tris.extend(mesh.triangles.iter().map(|t| t.map(|i| base + i)));
             tri_material.extend(std::iter::repeat_n(mesh.material, mesh.triangles.len()));
@@ -173,6 +185,7 @@ impl World {
             boundaries: std::sync::OnceLock::new(),
             positions,
             normals,
+            uvs,
             tris,
             tri_material,
             tri_normal,
@@ -231,6 +244,7 @@ impl World {
     /// Bytes of geometry held by this world (vertex and triangle arrays plus the BVH).
     pub fn geometry_bytes(&self) -> usize {
         self.positions.len() * 2 * size_of::<Vec3>()
+            + self.uvs.len() * size_of::<[f32; 2]>()
             + self.tris.len() * (size_of::<[u32; 3]>() + size_of::<u32>() + size_of::<Vec3>())
             + self.accel.memory_bytes()
             + self
@@ -291,15 +305,17 @@ impl World {
                 n
             }
         };
+        let uv = if self.uvs.is_empty() {
+            [0.0; 2]
+        } else {
+            let t = idx.map(|i| self.uvs[i as usize]);
+            [0, 1].map(|k| t[0][k] * b0 + t[1][k] * h.b1 + t[2][k] * h.b2)
+        };
         Some(SurfaceHit {
             p,
             p_error,
             t: h.t,
-            geo: ShadingGeometry {
-                ng,
-                ns,
-                uv: [0.0; 2],
-            },
+            geo: ShadingGeometry { ng, ns, uv },
             prim: h.prim,
             material: self.tri_material[h.prim as usize],
         })

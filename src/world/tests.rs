@@ -40,6 +40,7 @@ pub(crate) fn two_quads(scale: f32, offset: [f32; 3]) -> SceneDesc {
                 normals: vec![],
                 triangles: ft,
                 material: 0,
+                uvs: vec![],
             },
             MeshDesc {
                 name: "light".into(),
@@ -47,6 +48,7 @@ pub(crate) fn two_quads(scale: f32, offset: [f32; 3]) -> SceneDesc {
                 normals: vec![],
                 triangles: lt,
                 material: 1,
+                uvs: vec![],
             },
         ],
         materials: vec![
@@ -56,11 +58,13 @@ pub(crate) fn two_quads(scale: f32, offset: [f32; 3]) -> SceneDesc {
                     reflectance: Spectrum::Constant(0.5),
                 },
                 emission: None,
+                reflectance_texture: None,
             },
             MaterialDesc {
                 name: "light".into(),
                 surface: SurfaceDesc::Black,
                 emission: Some(Spectrum::Constant(1.0)),
+                reflectance_texture: None,
             },
         ],
         camera: CameraDesc {

@@ -23,6 +23,7 @@ fn material(surface: SurfaceDesc) -> Material {
             name: "under test".into(),
             surface,
             emission: None,
+            reflectance_texture: None,
         },
         1.0,
     )

@@ -103,6 +103,7 @@ pub fn icosphere(
             })
             .collect(),
         normals: vec![],
+        uvs: vec![],
         triangles: f,
         material,
     }
@@ -115,6 +116,7 @@ pub fn quad(p0: [f32; 3], u: [f32; 3], v: [f32; 3], material: u32) -> MeshDesc {
         name: "quad".into(),
         positions: vec![p0, add(p0, u), add(add(p0, u), v), add(p0, v)],
         normals: vec![],
+        uvs: vec![],
         triangles: vec![[0, 1, 2], [0, 2, 3]],
         material,
     }
@@ -127,6 +129,7 @@ pub fn diffuse(name: &str, albedo: f32, emission: Option<f32>) -> MaterialDesc {
             reflectance: Spectrum::Constant(albedo),
         },
         emission: emission.map(Spectrum::Constant),
+        reflectance_texture: None,
     }
 }
 
