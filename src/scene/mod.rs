@@ -31,8 +31,26 @@
 //! material = "white"                 # optional: the material of every object of this OBJ
 //!
 //! [material.white]                   # keyed by the OBJ's `usemtl` names
-//! type = "diffuse"                   # diffuse | mirror | dielectric | black
-//! reflectance = "white"              # a spectrum (below)
+//! type = "diffuse"                   # diffuse | mirror | dielectric | rough_conductor |
+//!                                    # rough_dielectric | glossy | black
+//! reflectance = "white"              # a spectrum (below), or { texture = "wood.png" }
+//!
+//! [material.reflector]
+//! type = "rough_conductor"           # GGX microfacet metal
+//! roughness = 0.2                    # GGX α in [0, 1]
+//! conductor = "Al"                   # measured n, k: Al, Ag, Au, Cu; or eta = …, k = …
+//!                                    # (spectra), or reflectance = … (angle-free Fresnel)
+//!
+//! [material.diffuser]
+//! type = "rough_dielectric"          # frosted glass: GGX microfacets on an interface
+//! roughness = 0.3
+//! ior = 1.5                          # ior_outside, absorption as for dielectric
+//!
+//! [material.paint]
+//! type = "glossy"                    # Lambertian base + GGX lobe without Fresnel
+//! reflectance = 0.5                  # the base (or a texture)
+//! specular = 0.3                     # the lobe's weight; reflectance + specular ≤ 1
+//! roughness = 0.1
 //!
 //! [material.light]
 //! type = "black"
@@ -62,7 +80,23 @@
 //! the MTL's `Ke`). Fields per type: `diffuse` needs `reflectance`; `mirror` takes
 //! `reflectance` (default 1); `dielectric` takes `ior` (default 1.5, at least 1 everywhere:
 //! use `ior_outside` for an interface where the outside is denser), `ior_outside` (default 1)
-//! and `absorption`; `black` takes none. `emission` and `emission_scale` go with any type. A key
+//! and `absorption`; `rough_conductor` needs `roughness` and takes one of `conductor` (a
+//! metal with measured tables: `Al`, `Ag`, `Au`, `Cu`), `eta` with `k`, or `reflectance`
+//! (default 1); `rough_dielectric` needs `roughness` and takes what `dielectric` takes;
+//! `glossy` needs `reflectance`, `specular` and `roughness` (`f = ρ/π + specular·D·G/(4 cos
+//! θᵢ cos θₒ)`, reflectance + specular ≤ 1 at every wavelength); `black` takes none.
+//!
+//! **Roughness** is the GGX (Trowbridge–Reitz) α, the RMS slope of the microfacets: 0.01 is
+//! nearly polished, 0.1 glossy, 0.3 satin, 0.5 and above matte. Below 0.001 a rough conductor
+//! is a mirror and a rough dielectric smooth glass (the lobes converge to them). Masking is
+//! Smith's, sampling by visible normals (Heitz 2018). Glossy lobes of α ≥ 0.25 (and every
+//! lobe with a diffuse base) hold imphotons; narrower ones and rough transmission are followed
+//! by camera paths to the next vertex.
+//!
+//! **Textures**: `reflectance = { texture = "file.png" }` (diffuse and glossy; PNG or JPEG,
+//! relative to the scene file) replaces the reflectance by the image at the mesh's texture
+//! coordinates (OBJ `vt`; v points up the image; coordinates repeat), filtered bilinearly;
+//! texels are decoded from sRGB and uplifted to spectra once, at load. `emission` and `emission_scale` go with any type. A key
 //! that does not apply to the type is an error; a table no mesh uses is a warning. Names with
 //! dots or spaces need quotes: `[material."my glass"]`.
 //!
@@ -114,17 +148,28 @@
 //!
 //! | `illum` | surface | notes |
 //! |---|---|---|
-//! | 0, 1, 2, 10; above 10 (warned) | diffuse `Kd` (black `Kd`: absorber) | `Tf`, `Ni`, `d`, `Tr` never transmit; `d` < 1 / `Tr` > 0 warns; `Ks`/`Ns` gloss (illum 2) is approximated as Lambertian `Kd`, warned |
+//! | 0, 1 | diffuse `Kd` (black `Kd`: absorber) | `Tf`, `Ni`, `d`, `Tr` never transmit; `d` < 1 / `Tr` > 0 warns |
+//! | 2, 10; above 10 (warned) | as 0 and 1; with `Ks` > 0 the Phong rule (below) | as 0 and 1 |
 //! | 3, 5, 8 | mirror of `Ks` (`Kd` when `Ks` is black) | |
 //! | 4, 6, 7, 9 | clear dielectric of index `Ni` (default 1.5, `Ni 0` = unset; below 1 an error) in air | `Tf` ignored, warned |
 //! | none | as 2, but `d` < 1 (or `Tr` > 0) makes the clear dielectric (warned) | |
 //! | any | `Ke` non-zero emits that RGB radiance (illuminant uplift); a `Ke`-only lamp is black | |
 //!
-//! `Kd` components above 1 are clamped with a warning, negative ones are errors; no `Kd` gives
-//! grey 0.5 with a warning. Colour lines take 3 numbers or 1 (grey); `Kd spectral …`/`xyz`,
-//! PBR keys and texture statements without a file are skipped with a warning. Textures are not
-//! rendered yet: each map kind is one warning per file naming the approximation. Objects
-//! without `usemtl` get a grey diffuse 0.5 with a warning.
+//! **The Phong rule** (one exact rule, so any renderer can reproduce it): an opaque model with
+//! `Ks` > 0 is `Kd`·Lambert + `Ks`·GGX lobe (no Fresnel, lobe reflectance 1) with
+//! α = √(2 / (`Ns` + 2)) (`Ns` missing: 0); where a channel of `Kd` + `Ks` exceeds 1, both are
+//! scaled by 1 / max(`Kd` + `Ks`), with a warning. In Mitsuba 3 it is a `blendbsdf` of weight
+//! w = Ks/(Kd + Ks) of `diffuse` (Kd/(1 − w)) and `roughconductor` (material "none",
+//! Ks/w, GGX α).
+//!
+//! `map_Kd` (PNG or JPEG) replaces `Kd` by the texture at the mesh's `vt` (as above; with the
+//! Phong rule the texture's brightest channel stands for `Kd` in the scaling); an unreadable
+//! one is a warning and the plain `Kd`. `Kd` components above 1 are clamped with a warning,
+//! negative ones are errors; no `Kd` gives grey 0.5 with a warning. Colour lines take 3
+//! numbers or 1 (grey); `Kd spectral …`/`xyz`, PBR keys and texture statements without a file
+//! are skipped with a warning. Other maps (`map_Ks`, bump, alpha …) are not rendered: each kind
+//! is one warning per file naming the approximation. Objects without `usemtl` get a grey
+//! diffuse 0.5 with a warning.
 //!
 //! **Automatic camera.** The camera of a bare OBJ (and of a scene file without
 //! `position`/`look_at`) frames the bounding box from +z looking along −z (the OBJ convention:
