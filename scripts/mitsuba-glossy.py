@@ -132,31 +132,40 @@ def region_means(y, grid):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('imphoton', nargs='+', help='independent imphoton EXR renders of scenes/glossy (two or more)')
+    ap.add_argument('imphoton', nargs='*', help='independent imphoton EXR renders of scenes/glossy (two or more)')
     ap.add_argument('--spp', type=int, default=1024, help='Mitsuba samples per pixel (over two halves)')
     ap.add_argument('--variant', default='llvm_ad_spectral')
     ap.add_argument('--threads', type=int, default=2)
     ap.add_argument('--grid', type=int, default=4, help='regions per image side')
     ap.add_argument('--out', default=os.path.join(tempfile.gettempdir(), 'mitsuba-glossy.exr'))
+    ap.add_argument('--reuse', action='store_true', help="compare against the halves a previous run saved beside --out")
     a = ap.parse_args()
-    import drjit as dr
-    import mitsuba as mi
-    mi.set_variant(a.variant)
-    dr.set_thread_count(a.threads)
-    ours = [exrio.read_exr(p) for p in a.imphoton]
-    res = ours[0].shape[0]
-    scene = mi.load_dict(scene_dict(mi, tempfile.mkdtemp(prefix='mi_glossy_'), res, 64, 5))
-    halves, t0 = [], time.perf_counter()
-    for half in range(2):
-        acc, chunk = 0.0, 32
-        for c in range(a.spp // 2 // chunk):
-            seed = dr.opaque(mi.UInt32, half * 100003 + c) if a.variant.startswith('llvm') else half * 100003 + c
-            acc = acc + np.array(mi.render(scene, spp=chunk, seed=seed), dtype=np.float64)
-        halves.append(acc / (a.spp // 2 // chunk))
-    wall = time.perf_counter() - t0
+    half_paths = [a.out.replace('.exr', '.half%d.exr' % h) for h in range(2)]
+    res = tomllib.load(open(os.path.join(SCENE, 'scene.toml'), 'rb'))['camera']['resolution'][0]
+    if a.reuse:
+        halves = [exrio.read_exr(p) for p in half_paths]
+    else:
+        import drjit as dr
+        import mitsuba as mi
+        mi.set_variant(a.variant)
+        dr.set_thread_count(a.threads)
+        scene = mi.load_dict(scene_dict(mi, tempfile.mkdtemp(prefix='mi_glossy_'), res, 64, 5))
+        halves, t0 = [], time.perf_counter()
+        for half in range(2):
+            acc, chunk = 0.0, 32
+            for c in range(a.spp // 2 // chunk):
+                seed = dr.opaque(mi.UInt32, half * 100003 + c) if a.variant.startswith('llvm') else half * 100003 + c
+                acc = acc + np.array(mi.render(scene, spp=chunk, seed=seed), dtype=np.float64)
+            halves.append(acc / (a.spp // 2 // chunk))
+            exrio.write_exr(half_paths[half], halves[-1])
+        wall = time.perf_counter() - t0
+        print('Mitsuba %s %s, %d spp in %.1f s -> %s' % (mi.__version__, a.variant, a.spp, wall, a.out))
     mitsuba = 0.5 * (halves[0] + halves[1])
-    exrio.write_exr(a.out, mitsuba, {'renderer': 'mitsuba ' + mi.__version__, 'spp': a.spp})
-    print('Mitsuba %s %s, %d spp in %.1f s -> %s' % (mi.__version__, a.variant, a.spp, wall, a.out))
+    exrio.write_exr(a.out, mitsuba, {'spp': a.spp})
+    if len(a.imphoton) < 2:
+        print('give two or more imphoton renders to compare')
+        return
+    ours = [exrio.read_exr(p) for p in a.imphoton]
 
     g = a.grid
     m_half = [region_means(luminance(h_), g) for h_ in halves]

@@ -90,8 +90,8 @@ fn a_checkerboard_textures_mean_is_the_mean_of_its_texels_reflectances() {
         for i in 0..n {
             let (x, y) = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
             let r = reflectance_at(&world, x, y, &wl);
-            for k in 0..4 {
-                mean[k] += r[k] as f64 / (n * n) as f64;
+            for (m, v) in mean.iter_mut().zip(r) {
+                *m += v as f64 / (n * n) as f64;
             }
         }
     }

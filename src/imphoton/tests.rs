@@ -267,3 +267,48 @@ fn clipped_estimates_near_a_surface_edge_are_not_darkened() {
     );
     assert!(unclipped < 1.0 - 20.0 * sd, "unclipped: {unclipped}");
 }
+
+#[test]
+fn glossy_records_round_trip_and_cost_twelve_bytes_more_only_where_asked() {
+    let glossy = GlossyRecord {
+        wo: Vec3::new(0.3, 0.8, -0.2).normalize(),
+        material: 7,
+        uv: [0.25, 3.75],
+    };
+    let imp = |g: Option<GlossyRecord>, pixel: u32| Imphoton {
+        position: Vec3::new(0.01 * pixel as f32, 0.0, 0.0),
+        normal: Vec3::Y,
+        shading_normal: Vec3::Y,
+        pixel_and_flags: pixel | if pixel == 2 { SECONDARY_TERMINATED } else { 0 },
+        weight: [0.5; 4],
+        clip_outward: Vec3::Z,
+        clip_distance: f32::INFINITY,
+        glossy: g,
+    };
+    let map = ImphotonMap::with_glossy(4);
+    build(&map, 1.0, &[&[imp(Some(glossy), 2), imp(None, 1)]]);
+    let mut seen = Vec::new();
+    map.gather(Vec3::ZERO, Vec3::Y, Vec3::Y, |v| {
+        seen.push((v.pixel_and_flags, v.glossy));
+    });
+    seen.sort_by_key(|s| s.0 & !SECONDARY_TERMINATED);
+    assert_eq!(seen.len(), 2);
+    assert_eq!(seen[0], (1, None));
+    assert_eq!(seen[1].0, 2 | SECONDARY_TERMINATED, "flags survive the glossy bit");
+    let back = seen[1].1.expect("the glossy record");
+    assert_eq!(back.material, 7);
+    assert!(back.wo.dot(glossy.wo) > 0.999_99);
+    // Texture coordinates keep their fraction (textures repeat) to 2⁻¹⁶.
+    assert!((back.uv[0] - 0.25).abs() < 1e-4 && (back.uv[1] - 0.75).abs() < 1e-4);
+    for n in [1000usize, 65_536] {
+        let extra = ImphotonMap::with_glossy(n).bytes_per_imphoton()
+            - ImphotonMap::new(n).bytes_per_imphoton();
+        assert_eq!(extra, 12.0, "{n}");
+    }
+    // A map without glossy storage keeps Lambertian records only (the glossy one weighs 0).
+    let plain = ImphotonMap::new(4);
+    build(&plain, 1.0, &[&[imp(Some(glossy), 2)]]);
+    plain.gather(Vec3::ZERO, Vec3::Y, Vec3::Y, |v| {
+        assert!(v.glossy.is_none() && v.weight == [0.0; 4]);
+    });
+}

@@ -49,13 +49,13 @@ impl Complex {
     fn new(re: f32, im: f32) -> Self {
         Self { re, im }
     }
-    fn add(self, o: Self) -> Self {
+    fn plus(self, o: Self) -> Self {
         Self::new(self.re + o.re, self.im + o.im)
     }
-    fn sub(self, o: Self) -> Self {
+    fn minus(self, o: Self) -> Self {
         Self::new(self.re - o.re, self.im - o.im)
     }
-    fn mul(self, o: Self) -> Self {
+    fn times(self, o: Self) -> Self {
         Self::new(
             self.re * o.re - self.im * o.im,
             self.re * o.im + self.im * o.re,
@@ -67,7 +67,7 @@ impl Complex {
     fn norm2(self) -> f32 {
         self.re * self.re + self.im * self.im
     }
-    fn div(self, o: Self) -> Self {
+    fn over(self, o: Self) -> Self {
         let d = o.norm2();
         Self::new(
             (self.re * o.re + self.im * o.im) / d,
@@ -91,10 +91,10 @@ pub fn fresnel_conductor(cos_i: f32, eta: f32, k: f32) -> f32 {
     let cos_i = cos_i.clamp(0.0, 1.0);
     let n = Complex::new(eta, k);
     let sin2_i = Complex::new(1.0 - cos_i * cos_i, 0.0);
-    let sin2_t = sin2_i.div(n.mul(n));
-    let cos_t = Complex::new(1.0, 0.0).sub(sin2_t).sqrt();
+    let sin2_t = sin2_i.over(n.times(n));
+    let cos_t = Complex::new(1.0, 0.0).minus(sin2_t).sqrt();
     let ci = Complex::new(cos_i, 0.0);
-    let r_parallel = n.scale(cos_i).sub(cos_t).div(n.scale(cos_i).add(cos_t));
-    let r_perpendicular = ci.sub(n.mul(cos_t)).div(ci.add(n.mul(cos_t)));
+    let r_parallel = n.scale(cos_i).minus(cos_t).over(n.scale(cos_i).plus(cos_t));
+    let r_perpendicular = ci.minus(n.times(cos_t)).over(ci.plus(n.times(cos_t)));
     0.5 * (r_parallel.norm2() + r_perpendicular.norm2())
 }

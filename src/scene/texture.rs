@@ -23,8 +23,8 @@ pub fn texture_from_srgb8(source: &str, width: u32, height: u32, rgb: &[u8]) -> 
     let mut fits: HashMap<[u8; 3], [f32; 3]> = HashMap::new();
     let mut max_linear = [0.0f32; 3];
     for t in rgb.chunks_exact(3) {
-        for c in 0..3 {
-            max_linear[c] = max_linear[c].max(srgb_to_linear(t[c]));
+        for (m, &v) in max_linear.iter_mut().zip(t) {
+            *m = m.max(srgb_to_linear(v));
         }
     }
     let coeffs = rgb
