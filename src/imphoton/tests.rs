@@ -294,7 +294,11 @@ fn glossy_records_round_trip_and_cost_twelve_bytes_more_only_where_asked() {
     seen.sort_by_key(|s| s.0 & !SECONDARY_TERMINATED);
     assert_eq!(seen.len(), 2);
     assert_eq!(seen[0], (1, None));
-    assert_eq!(seen[1].0, 2 | SECONDARY_TERMINATED, "flags survive the glossy bit");
+    assert_eq!(
+        seen[1].0,
+        2 | SECONDARY_TERMINATED,
+        "flags survive the glossy bit"
+    );
     let back = seen[1].1.expect("the glossy record");
     assert_eq!(back.material, 7);
     assert!(back.wo.dot(glossy.wo) > 0.999_99);
