@@ -10,16 +10,14 @@ fn material(surface: SurfaceDesc) -> Material {
             name: "test".into(),
             surface,
             emission: None,
+            reflectance_texture: None,
         },
         1.0,
     )
 }
 
 fn flat() -> ShadingGeometry {
-    ShadingGeometry {
-        ng: Vec3::Z,
-        ns: Vec3::Z,
-    }
+    ShadingGeometry::new(Vec3::Z, Vec3::Z)
 }
 
 fn wl() -> Wavelengths {
