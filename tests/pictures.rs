@@ -14,43 +14,16 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// Width, height and RGB bytes of a PNG written by imphoton's encoder (8-bit RGB, stored
-/// deflate blocks, filter 0 on every row).
+/// Width, height and RGB bytes of a PNG written by imphoton (8-bit RGB), decoded by the
+/// image crate so the check does not depend on how the encoder compresses.
 fn png_pixels(path: &Path) -> (u32, u32, Vec<u8>) {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", path.display());
-    let (mut at, mut size, mut zlib) = (8, (0, 0), Vec::new());
-    while at + 8 <= bytes.len() {
-        let len = u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
-        let (kind, data) = (&bytes[at + 4..at + 8], &bytes[at + 8..at + 8 + len]);
-        match kind {
-            b"IHDR" => {
-                size = (
-                    u32::from_be_bytes(data[0..4].try_into().unwrap()),
-                    u32::from_be_bytes(data[4..8].try_into().unwrap()),
-                );
-                assert_eq!(&data[8..10], &[8, 2], "8-bit RGB");
-            }
-            b"IDAT" => zlib.extend_from_slice(data),
-            _ => {}
-        }
-        at += 12 + len;
-    }
-    let mut raw = Vec::new();
-    let mut p = 2; // zlib header
-    loop {
-        let last = zlib[p] & 1 == 1;
-        let len = u16::from_le_bytes([zlib[p + 1], zlib[p + 2]]) as usize;
-        raw.extend_from_slice(&zlib[p + 5..p + 5 + len]);
-        p += 5 + len;
-        if last {
-            break;
-        }
-    }
-    let row = 1 + 3 * size.0 as usize;
-    assert_eq!(raw.len(), row * size.1 as usize, "{}", path.display());
-    let rgb = raw.chunks(row).flat_map(|r| r[1..].to_vec()).collect();
-    (size.0, size.1, rgb)
+    let decoded = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(decoded.color(), image::ColorType::Rgb8, "8-bit RGB");
+    let rgb = decoded.to_rgb8();
+    (rgb.width(), rgb.height(), rgb.into_raw())
 }
 
 /// A floor, a back wall and a ceiling light emitting `le`.

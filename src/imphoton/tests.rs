@@ -307,7 +307,8 @@ fn glossy_records_round_trip_and_cost_twelve_bytes_more_only_where_asked() {
     for n in [1000usize, 65_536] {
         let extra = ImphotonMap::with_glossy(n).bytes_per_imphoton()
             - ImphotonMap::new(n).bytes_per_imphoton();
-        assert_eq!(extra, 12.0, "{n}");
+        // Two quotients of integers differ by 12 up to f64 rounding of each.
+        assert!((extra - 12.0).abs() < 1e-9, "{n}: {extra}");
     }
     // A map without glossy storage keeps Lambertian records only (the glossy one weighs 0).
     let plain = ImphotonMap::new(4);

@@ -68,6 +68,8 @@ impl Metal {
 }
 
 /// Al: [wavelength nm, n, k].
+// Measured k values near 6.28 are data, not τ.
+#[allow(clippy::approx_constant)]
 pub(super) const ALUMINIUM: &[[f32; 3]] = &[
     [344.40, 0.3640, 4.1700],
     [349.25, 0.3744, 4.2337],
