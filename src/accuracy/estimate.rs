@@ -184,6 +184,27 @@ fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
 /// pooled noise of a pixel reads nine neighbours' relative noise, each of which reads nine
 /// means, so computing them on demand costs about ninety means per pixel. Same arithmetic,
 /// same order, so the same values as [`reference_value`] and [`pooled_relative_noise`].
+/// `f(i)` for every pixel `i < pixels`, in order, computed in contiguous bands on up to all
+/// available cores (the final figures of a 4K render are several passes over 8 M pixels).
+fn map_pixels<T: Send>(pixels: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let band = pixels.div_ceil(threads).max(1 << 16);
+    if band >= pixels {
+        return (0..pixels).map(f).collect();
+    }
+    let f = &f;
+    std::thread::scope(|scope| {
+        let parts: Vec<_> = (0..pixels)
+            .step_by(band)
+            .map(|lo| scope.spawn(move || (lo..(lo + band).min(pixels)).map(f).collect::<Vec<T>>()))
+            .collect();
+        parts
+            .into_iter()
+            .flat_map(|p| p.join().expect("a pixel band panicked"))
+            .collect()
+    })
+}
+
 struct NoiseField {
     reference: Vec<[f32; 3]>,
     relative: Vec<[f64; 3]>,
@@ -192,17 +213,14 @@ struct NoiseField {
 impl NoiseField {
     fn new(data: &FilmData, eps: f64) -> Self {
         let pixels = data.pixel_count();
-        let means: Vec<[f32; 3]> = (0..pixels).map(|i| data.mean(i)).collect();
-        let reference: Vec<[f32; 3]> = (0..pixels)
-            .map(|i| neighbourhood_min(data, i, |j| means[j]))
-            .collect();
-        let relative = (0..pixels)
-            .map(|i| {
-                let (noise, _) = pixel_error_terms(data, i);
-                let m = reference[i];
-                [0, 1, 2].map(|c| noise[c] / ((m[c] as f64).powi(2) + eps))
-            })
-            .collect();
+        let means: Vec<[f32; 3]> = map_pixels(pixels, |i| data.mean(i));
+        let reference: Vec<[f32; 3]> =
+            map_pixels(pixels, |i| neighbourhood_min(data, i, |j| means[j]));
+        let relative = map_pixels(pixels, |i| {
+            let (noise, _) = pixel_error_terms(data, i);
+            let m = reference[i];
+            [0, 1, 2].map(|c| noise[c] / ((m[c] as f64).powi(2) + eps))
+        });
         Self {
             reference,
             relative,
@@ -289,29 +307,104 @@ fn estimate_error_strided(data: &FilmData, stride: usize, precompute: bool) -> E
 
 /// Per-pixel estimated relative error (RMS over the three channels), for an EXR layer.
 pub fn per_pixel_estimated_error(data: &FilmData) -> Vec<f32> {
+    estimate_error_with_layer(data).1
+}
+
+/// [`estimate_error`] over every pixel and [`per_pixel_estimated_error`] from one noise field
+/// and one pass: a render's final figures, where each alone costs about a second at 4K.
+pub fn estimate_error_with_layer(data: &FilmData) -> (ErrorEstimate, Vec<f32>) {
     let pixels = data.pixel_count();
-    let mean_all = (0..pixels)
-        .map(|i| data.mean(i).iter().map(|&v| v as f64).sum::<f64>())
-        .sum::<f64>()
-        / (3 * pixels.max(1)) as f64;
+    if pixels == 0 {
+        return (ErrorEstimate::default(), Vec::new());
+    }
+    let mut mean_all = 0.0f64;
+    let mut min_count = f64::INFINITY;
+    for i in 0..pixels {
+        let m = data.mean(i);
+        mean_all += (m[0] + m[1] + m[2]) as f64;
+        min_count = min_count.min(data.count(i));
+    }
+    mean_all /= (3 * pixels) as f64;
     let eps = relative_epsilon(mean_all);
     let field = NoiseField::new(data, eps);
-    (0..pixels)
-        .map(|i| {
-            let (_, bias) = pixel_squared_error(data, i);
-            let noise = field.pooled(data, i);
-            let m = field.reference[i];
-            let s: f64 = (0..3)
-                .map(|c| noise[c] + bias[c] / ((m[c] as f64).powi(2) + eps))
-                .sum();
-            (s / 3.0).sqrt() as f32
-        })
-        .collect()
+    // Per pixel: (noise, unclamped bias) summed over channels, and the pixel's layer value.
+    let terms = map_pixels(pixels, |i| {
+        let (_, bias) = pixel_error_terms(data, i);
+        let noise = field.pooled(data, i);
+        let m = field.reference[i];
+        let (mut noise_sum, mut bias_sum, mut pixel) = (0.0f64, 0.0f64, 0.0f64);
+        for c in 0..3 {
+            let denom = (m[c] as f64).powi(2) + eps;
+            noise_sum += noise[c];
+            // The image's sum keeps negative squared-bias terms (their noise cancels);
+            // one pixel's error cannot be below its noise.
+            bias_sum += bias[c] / denom;
+            pixel += noise[c] + bias[c].max(0.0) / denom;
+        }
+        (noise_sum, bias_sum, (pixel / 3.0).sqrt() as f32)
+    });
+    let (noise_sum, bias_sum) = terms
+        .iter()
+        .fold((0.0f64, 0.0f64), |(n, b), t| (n + t.0, b + t.1));
+    let layer = terms.into_iter().map(|t| t.2).collect();
+    let n = (3 * pixels) as f64;
+    let bias_sum = bias_sum.max(0.0);
+    let estimate = ErrorEstimate {
+        relative: ((noise_sum + bias_sum) / n).sqrt(),
+        relative_noise: (noise_sum / n).sqrt(),
+        relative_bias: (bias_sum / n).sqrt(),
+        min_count,
+        black: mean_all == 0.0,
+    };
+    (estimate, layer)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_combined_final_figures_equal_the_separate_ones() {
+        // The large film is split into bands over the cores.
+        for (width, height, seed, sparse) in
+            [(37, 23, 3, false), (37, 23, 4, true), (400, 400, 5, true)]
+        {
+            let film = random_film(width, height, seed, sparse);
+            let (estimate, layer) = estimate_error_with_layer(&film);
+            let alone = estimate_error(&film);
+            // The same sums, added in another order.
+            let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-12 * b.abs();
+            assert!(close(estimate.relative, alone.relative));
+            assert!(close(estimate.relative_noise, alone.relative_noise));
+            assert!(close(estimate.relative_bias, alone.relative_bias));
+            assert_eq!(estimate.min_count, alone.min_count);
+            let eps = relative_epsilon_of(&film);
+            let reference: Vec<f32> = (0..film.pixel_count())
+                .map(|i| {
+                    let (_, bias) = pixel_squared_error(&film, i);
+                    let noise = pooled_relative_noise(&film, i, eps);
+                    let m = reference_value(&film, i);
+                    let s: f64 = (0..3)
+                        .map(|c| noise[c] + bias[c] / ((m[c] as f64).powi(2) + eps))
+                        .sum();
+                    (s / 3.0).sqrt() as f32
+                })
+                .collect();
+            assert_eq!(layer.len(), reference.len());
+            for (a, b) in layer.iter().zip(&reference) {
+                assert!(a == b || (a - b).abs() <= 1e-6 * b.abs(), "{a} vs {b}");
+            }
+        }
+    }
+
+    fn relative_epsilon_of(film: &FilmData) -> f64 {
+        let pixels = film.pixel_count();
+        let mean_all = (0..pixels)
+            .map(|i| film.mean(i).iter().map(|&v| v as f64).sum::<f64>())
+            .sum::<f64>()
+            / (3 * pixels) as f64;
+        relative_epsilon(mean_all)
+    }
     use crate::film::VALUES_PER_PIXEL;
     use crate::util::Rng;
 

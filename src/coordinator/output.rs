@@ -4,8 +4,8 @@
 
 use crate::accuracy::per_pixel_estimated_error;
 use crate::film::{
-    ChosenExposure, ERROR_CHANNEL, Exposure, FilmData, ImageError, ImageMetadata, write_exr,
-    write_png,
+    ChosenExposure, ERROR_CHANNEL, Exposure, FilmData, ImageError, ImageMetadata, RgbImage,
+    write_exr, write_png,
 };
 use std::path::{Path, PathBuf};
 
@@ -33,20 +33,53 @@ pub fn write_result(
     metadata: &ImageMetadata,
     preview: Option<Exposure>,
 ) -> Result<Written, ImageError> {
-    let image = data.to_image();
-    let error_layer = per_pixel_estimated_error(data);
+    write_with_layer(
+        out,
+        &data.to_image(),
+        per_pixel_estimated_error(data),
+        metadata,
+        preview,
+    )
+}
+
+/// [`write_result`] with the EXR's error layer already computed (a render's end computes it
+/// with the image's estimate in one pass: [`crate::accuracy::estimate_error_with_layer`]).
+pub fn write_result_with_layer(
+    out: &Path,
+    data: &FilmData,
+    error_layer: Vec<f32>,
+    metadata: &ImageMetadata,
+    preview: Option<Exposure>,
+) -> Result<Written, ImageError> {
+    write_with_layer(out, &data.to_image(), error_layer, metadata, preview)
+}
+
+fn write_with_layer(
+    out: &Path,
+    image: &RgbImage,
+    error_layer: Vec<f32>,
+    metadata: &ImageMetadata,
+    preview: Option<Exposure>,
+) -> Result<Written, ImageError> {
     let extra = [(ERROR_CHANNEL, error_layer)];
-    match write_exr(out, &image, &extra, metadata) {
+    // The preview is encoded beside the EXR on a second thread: at 4K each takes about a
+    // second, and a render's end waits for both.
+    let (exr, png) = std::thread::scope(|scope| {
+        let png = preview.map(|e| scope.spawn(move || write_png(&preview_path(out), image, e)));
+        let exr = write_exr(out, image, &extra, metadata);
+        (exr, png.and_then(|h| h.join().ok()))
+    });
+    match exr {
         Ok(()) => Ok(Written {
             exr: out.to_path_buf(),
             rescued_from: None,
             // A preview is a convenience: its failure must not fail the render.
-            preview: preview.and_then(|e| write_png(&preview_path(out), &image, e).ok()),
+            preview: png.and_then(Result::ok),
         }),
         Err(first) => {
             let fallback =
                 std::env::temp_dir().join(format!("imphoton-rescued-{}.exr", std::process::id()));
-            write_exr(&fallback, &image, &extra, metadata)?;
+            write_exr(&fallback, image, &extra, metadata)?;
             Ok(Written {
                 exr: fallback,
                 rescued_from: Some((out.to_path_buf(), first.to_string())),

@@ -5,11 +5,11 @@
 
 use super::checkpoint::{Checkpoint, Continuation, Digest};
 use super::merge::{Merged, Merger};
-use super::output::{Written, write_preview, write_result};
+use super::output::{Written, write_preview, write_result, write_result_with_layer};
 use super::topology::NodePlan;
 use crate::accuracy::{
     ConvergenceFit, ErrorEstimate, Metric, error_bound, estimate_error, estimate_error_sampled,
-    image_error,
+    estimate_error_with_layer, image_error,
 };
 use crate::film::{Exposure, ImageMetadata};
 use crate::runtime::{JobDescription, SignalWatcher};
@@ -388,6 +388,7 @@ fn drive(
     };
     let mut last_checkpoint = Instant::now();
     let mut last_merge = Instant::now() - req.merge_every;
+    let mut last_published: Vec<(u32, u64)> = Vec::new();
     let mut last_write = Instant::now();
     let mut last_preview = Instant::now();
     let mut preview_failed = false;
@@ -486,7 +487,18 @@ fn drive(
                 .iter()
                 .filter_map(|s| s.view.as_ref().map(|v| (s.segment, v)))
                 .collect();
-            if width > 0 {
+            // A merge reads every snapshot whole (at 4K, 8 M pixels per node) and estimates the
+            // error: on few cores that is the workers' time, so merge only what is new.
+            let published: Vec<(u32, u64)> = views
+                .iter()
+                .map(|&(segment, v)| {
+                    let count = v.header_info().map_or(0, |i| i.snapshots_published());
+                    (segment, count)
+                })
+                .collect();
+            let fresh = published != last_published || merger.latest().is_none();
+            if width > 0 && (fresh || finished) {
+                last_published = published;
                 let t = Instant::now();
                 let (m, _errors) = merger.merge(width, height, &views);
                 tracker.merges += 1;
@@ -508,7 +520,8 @@ fn drive(
                 && m.has_this_run()
             {
                 last_write = Instant::now();
-                let _ = write_result(&req.out, &m.film, &metadata_for(req, m, start), None);
+                let meta = metadata_for(req, m, start, &estimate_error(&m.film));
+                let _ = write_result(&req.out, &m.film, &meta, None);
             }
             if let (Some(every), Some(exposure), Some(m)) =
                 (req.preview_every, req.preview, merger.latest())
@@ -545,16 +558,18 @@ fn drive(
     let checkpoint_failed = digest
         .as_ref()
         .is_some_and(|d| !save_checkpoint(req, d, &merged, &tracker, start));
-    let written = write_result(
+    // The final figures over every pixel, not a sample, with the EXR's error layer.
+    let (final_error, error_layer) = estimate_error_with_layer(&merged.film);
+    let written = write_result_with_layer(
         &req.out,
         &merged.film,
-        &metadata_for(req, &merged, start),
+        error_layer,
+        &metadata_for(req, &merged, start, &final_error),
         req.preview,
     )
     .map_err(CoordinatorError::Output)?;
     let mut status = status_of(&slots, Some(&merged), &tracker, start, stop_sent);
-    // The final figures over every pixel, not a sample.
-    status.error = estimate_error(&merged.film);
+    status.error = final_error;
     status.error_bound = error_bound(&status.error, tracker.confidence());
     Ok(Outcome {
         merged,
@@ -809,7 +824,12 @@ fn save_checkpoint(
     }
 }
 
-fn metadata_for(req: &RenderRequest, merged: &Merged, start: Instant) -> ImageMetadata {
+fn metadata_for(
+    req: &RenderRequest,
+    merged: &Merged,
+    start: Instant,
+    error: &ErrorEstimate,
+) -> ImageMetadata {
     let mut meta = req.metadata.clone();
     meta = meta
         .with("run", req.run)
@@ -819,7 +839,7 @@ fn metadata_for(req: &RenderRequest, merged: &Merged, start: Instant) -> ImageMe
         .with("seconds", format!("{:.3}", total_seconds(req, start)))
         .with(
             "estimated_relative_error",
-            estimate_error(&merged.film)
+            error
                 .value()
                 .map_or_else(|| "none".to_string(), |e| format!("{e:.5}")),
         );

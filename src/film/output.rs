@@ -170,9 +170,10 @@ pub fn write_exr(
         AnyChannels::sort(channels),
     );
     write_atomically(path, |tmp| {
+        // Blocks are compressed on all cores (exr's `rayon` feature): at 4K the single-threaded
+        // write was a second of every render's end.
         Image::from_layer(layer)
             .write()
-            .non_parallel()
             .to_file(tmp)
             .map_err(|e| ImageError::Exr {
                 path: path.to_path_buf(),
@@ -286,12 +287,18 @@ pub fn write_png_rgb8(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Resul
         });
     }
     let mut png = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut png)
-        .write_image(rgb, width, height, image::ExtendedColorType::Rgb8)
-        .map_err(|e| ImageError::Io {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
+    // Fast deflate: a preview is rewritten during long renders and written at their end,
+    // where at 4K the default level costs about a second for a file ~15 % smaller.
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut png,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    )
+    .write_image(rgb, width, height, image::ExtendedColorType::Rgb8)
+    .map_err(|e| ImageError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
     write_atomically(path, |tmp| {
         std::fs::File::create(tmp)
             .and_then(|mut f| f.write_all(&png))
