@@ -87,6 +87,8 @@ if step 6; then
         tee "$out/resolutions.txt"
     "$bin" bench phases --resolutions 256x256,3840x2160 --seconds 15 --estimator seed |
         tee "$out/resolutions-seed.txt"
+    "$bin" bench phases --resolutions 256x256,1920x1080,3840x2160 --seconds 10 --threads 1 |
+        tee "$out/resolutions-1group.txt"
     for nodes in 1 2; do
         /usr/bin/time -f "wall %e s, peak RSS %M kB" "$bin" render --resolution 3840x2160 --time 15 \
             --nodes "$nodes" --out "$out/4k-nodes$nodes.exr" --no-checkpoint -q 2>&1 |
