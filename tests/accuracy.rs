@@ -135,6 +135,8 @@ fn target_error_stops_renders_whose_true_error_meets_the_target() {
             first_phase: 1,
             continues: None,
             effects: imphoton::effects::EffectsChoice::Auto,
+            sampler: common::test_sampler(),
+            sequence_seed: 1000 + trial,
         };
         let out = std::env::temp_dir().join(format!(
             "imphoton-target-{}-{trial}.exr",

@@ -185,6 +185,8 @@ fn merged_processes_match_a_single_process_render_statistically() {
         first_phase: 1,
         continues: None,
         effects: imphoton::effects::EffectsChoice::Auto,
+        sampler: common::test_sampler(),
+        sequence_seed: 21,
     };
     let machine = Machine::read(None).expect("topology");
     let plan = machine

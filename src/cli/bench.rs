@@ -371,6 +371,8 @@ fn phases_by_resolution(args: &PhasesArgs) -> Result<(), CliError> {
             estimator: args.estimator.estimator(),
             adapt_emission: true,
             batch_tiles: args.batch_tiles,
+            sampler: crate::sampling::SamplerKind::default(),
+            sequence_seed: 1,
         };
         let film = crate::film::Film::new(w, h);
         let mut peak = 0u64;
@@ -477,6 +479,8 @@ pub fn phases(args: &PhasesArgs) -> Result<(), CliError> {
                 estimator: args.estimator.estimator(),
                 adapt_emission: true,
                 batch_tiles: args.batch_tiles,
+                sampler: crate::sampling::SamplerKind::default(),
+                sequence_seed: 1,
             };
             let film = crate::film::Film::new(w, h);
             let p = render_imphoton(
@@ -654,6 +658,8 @@ pub fn snapshot(args: &SnapshotArgs) -> Result<(), CliError> {
                 first_phase: 1,
                 continues: None,
                 effects: crate::effects::EffectsChoice::Auto,
+                sampler: crate::sampling::SamplerKind::default(),
+                sequence_seed: 1,
             };
             let request = RenderRequest::measurement(
                 run,
@@ -748,6 +754,8 @@ pub fn effects(args: &EffectsBenchArgs) -> Result<(), CliError> {
                 estimator: crate::integrator::Estimator::Mis,
                 adapt_emission: true,
                 batch_tiles: crate::runtime::DEFAULT_BATCH_TILES,
+                sampler: crate::sampling::SamplerKind::default(),
+                sequence_seed: 1,
             };
             let film = crate::film::Film::new(resolution[0], resolution[1]);
             let p = render_imphoton(&world, &film, &job, &RenderControl::default(), &mut |_| {});

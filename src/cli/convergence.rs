@@ -4,7 +4,9 @@
 
 use super::plot::{COLOURS, Series, log_log_svg};
 use super::render::{finish, prepare};
-use super::{CliError, EstimatorArg, ImphotonArgs, Method, ModeArg, RenderArgs, SceneArgs};
+use super::{
+    CliError, EstimatorArg, ImphotonArgs, Method, ModeArg, RenderArgs, SamplerArg, SceneArgs,
+};
 use crate::accuracy::ConvergenceFit;
 use crate::coordinator::{Machine, RenderRequest, Workers};
 use crate::film::Exposure;
@@ -29,6 +31,10 @@ pub struct ConvergenceArgs {
     /// imphoton method with the paper's estimator), `path`.
     #[arg(long, value_delimiter = ',', default_value = "imphoton,path")]
     pub methods: Vec<ConvergenceMethod>,
+    /// Samplers to render each method with, comma separated (`sobol`, `independent`); with
+    /// more than one, each curve is named method-sampler.
+    #[arg(long, value_delimiter = ',', default_value = "sobol")]
+    pub samplers: Vec<SamplerArg>,
     /// Reference image for the true error (default for the built-in Cornell box at 256²:
     /// scenes/cornell-box/reference-256.exr when it can be found).
     #[arg(long)]
@@ -141,8 +147,18 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
         "| method | slope | 10 % | 5 % | 2 % | 1 % |\n|---|---|---|---|---|---|"
     );
     let mut curves = Vec::new();
-    for (i, &curve) in args.methods.iter().enumerate() {
-        let name = curve.name();
+    let runs: Vec<(ConvergenceMethod, SamplerArg)> = args
+        .methods
+        .iter()
+        .flat_map(|&m| args.samplers.iter().map(move |&s| (m, s)))
+        .collect();
+    for (i, &(curve, sampler)) in runs.iter().enumerate() {
+        let name = if args.samplers.len() > 1 {
+            format!("{}-{}", curve.name(), sampler.kind().name())
+        } else {
+            curve.name().to_string()
+        };
+        let name = name.as_str();
         let (method, estimator) = curve.method();
         let log = args.out.join(format!("{name}.csv"));
         let render = RenderArgs {
@@ -152,6 +168,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
             spp: None,
             seed: args.seed,
             method: Some(method),
+            sampler,
             threads: None,
             nodes: args.nodes,
             no_bind: false,
@@ -266,7 +283,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
             dashed: true,
             colour,
         });
-        curves.push(name);
+        curves.push(name.to_string());
     }
     let title = format!("relative RMS error vs time ({})", curves.join(" vs "));
     let svg = log_log_svg(&title, "seconds", "relative RMS error", &series);

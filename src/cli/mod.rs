@@ -154,6 +154,10 @@ pub struct RenderArgs {
     /// Light-transport method.
     #[arg(long, value_enum)]
     pub method: Option<Method>,
+    /// Where path samples come from: Owen-scrambled Sobol points for the first vertices, or
+    /// independent random numbers throughout.
+    #[arg(long, value_enum, default_value = "sobol")]
+    pub sampler: SamplerArg,
     /// Use only the first N CPUs this process may use (default: all).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -268,6 +272,23 @@ impl EstimatorArg {
         match self {
             Self::Mis => crate::integrator::Estimator::Mis,
             Self::Seed => crate::integrator::Estimator::Seed,
+        }
+    }
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SamplerArg {
+    /// Owen-scrambled Sobol (stratified) for the first bounces, independent past them.
+    Sobol,
+    /// Independent random numbers for every sample.
+    Independent,
+}
+
+impl SamplerArg {
+    pub fn kind(self) -> crate::sampling::SamplerKind {
+        match self {
+            Self::Sobol => crate::sampling::SamplerKind::Sobol,
+            Self::Independent => crate::sampling::SamplerKind::Independent,
         }
     }
 }

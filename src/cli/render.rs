@@ -133,6 +133,8 @@ pub(super) fn prepare(args: &RenderArgs, nodes: u32) -> Result<Prepared, CliErro
         first_phase: 1,
         continues: None,
         effects: crate::effects::EffectsChoice::parse(&args.effects).map_err(CliError::input)?,
+        sampler: args.sampler.kind(),
+        sequence_seed: seed,
     };
     let method_name = match (method, ia.mode) {
         (Method::Path, _) => "path".to_string(),

@@ -184,6 +184,8 @@ pub fn scaling(args: &ScalingArgs) -> Result<(), CliError> {
                     first_phase: 1,
                     continues: None,
                     effects: crate::effects::EffectsChoice::Auto,
+                    sampler: crate::sampling::SamplerKind::default(),
+                    sequence_seed: 1,
                 };
                 let mut request = RenderRequest::measurement(
                     run,

@@ -14,7 +14,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: [u8; 8] = *b"IMPHCKPT";
-const VERSION: u32 = 2;
+// 3: the job it holds names its sampler and sequence seed.
+const VERSION: u32 = 3;
 /// No length inside a checkpoint may ask for more than this (an 8K film with its earlier
 /// part is under 5 GiB).
 const DECODE_LIMIT: usize = 1 << 34;
@@ -188,11 +189,13 @@ impl Digest {
             ),
         };
         let [w, h] = scene.camera.resolution;
+        // A continuation extends the render's sequences, which a different sampler would not.
         let settings = format!(
-            "{method}, max depth {}, effects {:?}",
+            "{method}, max depth {}, effects {:?}, sampler {}",
             job.max_depth
                 .map_or("default".to_string(), |d| d.to_string()),
-            job.effects
+            job.effects,
+            job.sampler.name()
         );
         bytes.extend_from_slice(settings.as_bytes());
         let text = format!(
@@ -375,10 +378,12 @@ impl Checkpoint {
     }
 
     /// Makes `job` continue this checkpoint: phase numbers after the ones used, fresh
-    /// random streams.
+    /// independent streams, and the same Sobol scrambles (the phase numbers continue their
+    /// sequences).
     pub fn continue_job(&self, job: &mut JobDescription) {
         job.first_phase = self.next_first_phase;
         job.seed = hash_u64s(&[self.job.seed, self.id]);
+        job.sequence_seed = self.job.sequence_seed;
         job.continues = Some(self.id);
     }
 }
@@ -598,6 +603,8 @@ mod tests {
             first_phase: 1,
             continues: None,
             effects: crate::effects::EffectsChoice::Auto,
+            sampler: crate::sampling::SamplerKind::Sobol,
+            sequence_seed: 3,
         }
     }
 
@@ -691,5 +698,33 @@ mod tests {
         reseeded.seed = 99;
         reseeded.nodes = 5;
         assert_eq!(Digest::of(&reseeded).unwrap(), a);
+    }
+
+    #[test]
+    fn resuming_with_another_sampler_is_refused_and_names_both() {
+        let c = checkpoint();
+        let mut other = job();
+        other.sampler = crate::sampling::SamplerKind::Independent;
+        let now = Digest::of(&other).unwrap();
+        let err = c
+            .check_compatible(&now, Path::new("x.ckpt"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("sampler sobol"), "{err}");
+        assert!(err.contains("sampler independent"), "{err}");
+        assert!(
+            c.check_compatible(&Digest::of(&job()).unwrap(), Path::new("x.ckpt"))
+                .is_ok()
+        );
+    }
+
+    #[test]
+    fn continuations_keep_the_sequence_seed_and_change_the_padding_seed() {
+        let c = checkpoint();
+        let mut next = job();
+        next.sequence_seed = 12345;
+        c.continue_job(&mut next);
+        assert_eq!(next.sequence_seed, c.job.sequence_seed);
+        assert_ne!(next.seed, c.job.seed);
     }
 }

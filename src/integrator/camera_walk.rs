@@ -8,8 +8,9 @@ use super::path::direct_light_weighted;
 use super::phase::{PhaseParams, keep_hero_only, sample_bsdf};
 use super::{emission_pdf, russian_roulette};
 use crate::materials::TransportMode;
+use crate::sampling::Sampler;
 use crate::spectral::{SampledSpectrum, Wavelengths};
-use crate::util::{Counters, Rng, Vec3};
+use crate::util::{Counters, Vec3};
 use crate::world::{SurfaceHit, World};
 
 /// Bounces past `z₀` after which Russian roulette plays.
@@ -21,14 +22,14 @@ const ROULETTE_AFTER: u32 = 1;
 /// `prefix_vertices` counts the non-delta vertices the camera path passed before `z₀` (lobes
 /// too narrow to gather on), which classify contributions with the rest.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn walk_past_imphoton(
+pub(crate) fn walk_past_imphoton<S: Sampler>(
     world: &World,
     params: &PhaseParams,
     hit0: &SurfaceHit,
     wo0: Vec3,
     beta0: SampledSpectrum,
     wl: &mut Wavelengths,
-    rng: &mut Rng,
+    sampler: &mut S,
     merge_scale: f32,
     prefix_vertices: u32,
     counters: &mut Counters,
@@ -63,7 +64,7 @@ pub(crate) fn walk_past_imphoton(
             let geo = hit.geo;
             let wl_now = *wl;
             l += beta
-                * direct_light_weighted(world, &hit, wo, wl, rng, counters, |s| {
+                * direct_light_weighted(world, &hit, wo, wl, sampler, counters, |s| {
                     // The light side at zⱼ, arriving from the light point, towards zⱼ₋₁.
                     let pdf_reverse = mat.pdf_at(s.wi, wo, &geo, &wl_now);
                     mis.nee_weight(
@@ -87,8 +88,15 @@ pub(crate) fn walk_past_imphoton(
         if !more_wanted {
             break;
         }
-        let Some(s) = sample_bsdf(mat, wo, &hit, wl, rng, transport, TransportMode::Radiance)
-        else {
+        let Some(s) = sample_bsdf(
+            mat,
+            wo,
+            &hit,
+            wl,
+            sampler,
+            transport,
+            TransportMode::Radiance,
+        ) else {
             break;
         };
         if mat.is_non_delta() {
@@ -143,11 +151,12 @@ pub(crate) fn walk_past_imphoton(
         }
         mis.step(s.pdf, pdf_reverse, cos_out, cos_in);
         let carried = beta.max_value() / start * eta_scale;
-        if bounce >= ROULETTE_AFTER && !russian_roulette(&mut beta, carried, rng) {
+        if bounce >= ROULETTE_AFTER && !russian_roulette(&mut beta, carried, sampler) {
             break;
         }
         wo = -s.wi;
         hit = next;
+        sampler.next_vertex();
     }
     l
 }

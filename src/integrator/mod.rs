@@ -6,6 +6,8 @@ mod mis;
 mod path;
 mod phase;
 mod probe;
+#[cfg(test)]
+mod sampler_tests;
 
 pub use mis::{CameraMis, LightMis, merge_weight};
 pub use path::{PathSettings, path_sample, trace_radiance};
@@ -16,8 +18,9 @@ pub use phase::{
 };
 pub use probe::{PROBE_GRID, ViewProbe, probe_view};
 
+use crate::sampling::{Role, Sampler};
 use crate::spectral::{SampledSpectrum, Wavelengths, XyzWeights};
-use crate::util::{Counters, Rng, Vec3};
+use crate::util::{Counters, Vec3};
 use crate::world::{SurfaceHit, World};
 
 /// Solid-angle density with which next-event estimation at the previous vertex would have
@@ -43,11 +46,15 @@ pub(crate) fn emission_pdf(ng: Vec3, dir: Vec3) -> f32 {
 /// geometrically with the chain's length, a heavy tail finite sample counts miss. Returns
 /// false when the path ends; a survivor's β is divided by its survival probability.
 #[inline]
-pub(crate) fn russian_roulette(beta: &mut SampledSpectrum, carried: f32, rng: &mut Rng) -> bool {
+pub(crate) fn russian_roulette<S: Sampler>(
+    beta: &mut SampledSpectrum,
+    carried: f32,
+    sampler: &mut S,
+) -> bool {
     if carried >= 1.0 {
         return true;
     }
-    if !(rng.next_f32() < carried) {
+    if !(sampler.get_1d(Role::Roulette) < carried) {
         return false;
     }
     *beta = *beta / carried;

@@ -3,9 +3,9 @@
 
 use super::{Transport, guarded_rgb};
 use crate::materials::TransportMode;
-use crate::sampling::power_heuristic;
+use crate::sampling::{PathSampler, Role, Sampler, SamplerKind, power_heuristic};
 use crate::spectral::{SampledSpectrum, Wavelengths};
-use crate::util::{Counters, Rng, Vec3};
+use crate::util::{Counters, Rng, Vec3, hash_u64s};
 use crate::world::World;
 
 /// Path-tracer parameters.
@@ -17,6 +17,11 @@ pub struct PathSettings {
     pub rr_depth: u32,
     /// Kinds of transport to simulate.
     pub transport: Transport,
+    /// Which sequence samples come from.
+    pub sampler: SamplerKind,
+    /// Keys the Sobol scrambles: the same for every process and resumed run of a render, so
+    /// that their sample numbers continue one sequence per pixel.
+    pub sequence_seed: u64,
 }
 
 impl Default for PathSettings {
@@ -25,12 +30,19 @@ impl Default for PathSettings {
             max_depth: 1024,
             rr_depth: 3,
             transport: Transport::ALL,
+            sampler: SamplerKind::default(),
+            sequence_seed: 0,
         }
     }
 }
 
-/// One jittered sample of pixel (`px`, `py`): an RGB estimate of the pixel's mean radiance,
-/// or `None` if the guard discarded it. Sample `index` of a pixel is reproducible.
+/// Tag of the path tracer's pixel sequences among the scramble keys.
+const PIXEL_SEQUENCE: u64 = 0x5041_5448;
+
+/// Sample `index` of pixel (`px`, `py`): an RGB estimate of the pixel's mean radiance, or
+/// `None` if the guard discarded it. Sample `index` of a pixel is reproducible; with the Sobol
+/// sampler it is the pixel's position in one sequence keyed by `settings.sequence_seed`, so
+/// `index` must be the render's global sample number.
 pub fn path_sample(
     world: &World,
     settings: &PathSettings,
@@ -41,21 +53,28 @@ pub fn path_sample(
     counters: &mut Counters,
 ) -> Option<[f32; 3]> {
     let pixel = py as u64 * world.camera.width as u64 + px as u64;
-    let mut rng = Rng::keyed(&[seed, pixel, index]);
-    let mut wl = Wavelengths::sample_visible(rng.next_f32());
-    let (o, d) = world.camera.generate_ray(px, py, rng.next_2d());
+    let mut sampler = PathSampler::new(
+        settings.sampler,
+        hash_u64s(&[settings.sequence_seed, pixel, PIXEL_SEQUENCE]),
+        index,
+        Rng::keyed(&[seed, pixel, index]),
+    );
+    let mut wl = Wavelengths::sample_visible(sampler.get_1d(Role::Wavelength));
+    let (o, d) = world
+        .camera
+        .generate_ray(px, py, sampler.get_2d(Role::PixelPosition));
     counters.camera_paths += 1;
-    let l = trace_radiance(world, o, d, &mut wl, &mut rng, settings, counters);
+    let l = trace_radiance(world, o, d, &mut wl, &mut sampler, settings, counters);
     guarded_rgb(&l, &wl, counters)
 }
 
 /// Radiance arriving at `origin` from direction `-dir`, estimated along one path.
-pub fn trace_radiance(
+pub fn trace_radiance<S: Sampler>(
     world: &World,
     origin: Vec3,
     dir: Vec3,
     wl: &mut Wavelengths,
-    rng: &mut Rng,
+    sampler: &mut S,
     settings: &PathSettings,
     counters: &mut Counters,
 ) -> SampledSpectrum {
@@ -121,7 +140,7 @@ pub fn trace_radiance(
                 transport.indirect_diffuse
             })
         {
-            l += beta * direct_light(world, &hit, wo, wl, rng, counters);
+            l += beta * direct_light(world, &hit, wo, wl, sampler, counters);
         }
 
         let before = *wl;
@@ -129,8 +148,8 @@ pub fn trace_radiance(
             wo,
             &hit.geo,
             wl,
-            rng.next_f32(),
-            rng.next_2d(),
+            sampler.get_1d(Role::BsdfComponent),
+            sampler.get_2d(Role::BsdfDirection),
             TransportMode::Radiance,
         ) else {
             break;
@@ -153,11 +172,12 @@ pub fn trace_radiance(
         eta_scale *= s.eta * s.eta;
 
         let carried = beta.max_value() * eta_scale;
-        if depth + 1 >= settings.rr_depth && !super::russian_roulette(&mut beta, carried, rng) {
+        if depth + 1 >= settings.rr_depth && !super::russian_roulette(&mut beta, carried, sampler) {
             break;
         }
         o = world.spawn_origin(&hit, s.wi);
         d = s.wi;
+        sampler.next_vertex();
     }
     l
 }
@@ -190,32 +210,35 @@ impl LightSample {
 /// Next-event estimation at a non-delta hit: one point on a light chosen by power, weighted
 /// against BSDF sampling by the power heuristic. Returns `f·|cos|·Le·w / pdf` (without β).
 #[inline]
-pub(crate) fn direct_light(
+pub(crate) fn direct_light<S: Sampler>(
     world: &World,
     hit: &crate::world::SurfaceHit,
     wo: Vec3,
     wl: &Wavelengths,
-    rng: &mut Rng,
+    sampler: &mut S,
     counters: &mut Counters,
 ) -> SampledSpectrum {
-    direct_light_weighted(world, hit, wo, wl, rng, counters, |s| {
+    direct_light_weighted(world, hit, wo, wl, sampler, counters, |s| {
         power_heuristic(s.pdf_solid_angle(), s.pdf_bsdf)
     })
 }
 
 /// [`direct_light`] with the MIS weight of the light sample given by `weight`.
 #[inline]
-pub(crate) fn direct_light_weighted(
+pub(crate) fn direct_light_weighted<S: Sampler>(
     world: &World,
     hit: &crate::world::SurfaceHit,
     wo: Vec3,
     wl: &Wavelengths,
-    rng: &mut Rng,
+    sampler: &mut S,
     counters: &mut Counters,
     weight: impl FnOnce(&LightSample) -> f32,
 ) -> SampledSpectrum {
     let mat = world.material(hit.material);
-    let lp = world.lights.sample_point(rng.next_f32(), rng.next_2d());
+    let lp = world.lights.sample_point(
+        sampler.get_1d(Role::LightChoice),
+        sampler.get_2d(Role::LightPoint),
+    );
     let to_light = lp.p - hit.p;
     let dist2 = to_light.length_squared();
     if !(dist2 > 0.0) {

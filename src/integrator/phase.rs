@@ -23,9 +23,9 @@ use crate::imphoton::{
 };
 use crate::lights::EmissionSelection;
 use crate::materials::{Bsdf, ShadingGeometry, TransportMode, shading_normal_correction};
-use crate::sampling::power_heuristic;
+use crate::sampling::{PathSampler, Role, Sampler, SamplerKind, power_heuristic};
 use crate::spectral::{SampledSpectrum, Wavelengths, XyzWeights};
-use crate::util::{Counters, Rng, Vec3, offset_ray_origin};
+use crate::util::{Counters, Rng, Vec3, hash_u64s, offset_ray_origin};
 use crate::world::{SurfaceHit, World};
 
 /// Stream tags keeping the random numbers of different uses of one phase independent.
@@ -57,6 +57,11 @@ impl Estimator {
 #[derive(Clone, Copy, Debug)]
 pub struct PhaseParams<'a> {
     pub seed: u64,
+    /// Which sequence the phase's paths draw from.
+    pub sampler: SamplerKind,
+    /// Keys the Sobol scrambles of every pixel and light path slot: the same in every group,
+    /// process and resumed run of a render, whose phase numbers index one sequence.
+    pub sequence_seed: u64,
     /// Phase number, from 1.
     pub phase: u64,
     pub wavelengths: Wavelengths,
@@ -101,6 +106,8 @@ impl<'a> PhaseParams<'a> {
         hero.terminate_secondary();
         Self {
             seed,
+            sampler: SamplerKind::default(),
+            sequence_seed: seed,
             phase,
             wavelengths,
             weights_full: XyzWeights::new(&wavelengths),
@@ -113,6 +120,36 @@ impl<'a> PhaseParams<'a> {
             light_paths: 1.0,
             emission,
         }
+    }
+
+    /// The sampler of camera path `path` of `pixel` in this phase: sample number
+    /// `(phase − 1) · camera_paths + path` of the pixel's sequence.
+    #[inline]
+    fn camera_sampler(&self, pixel: u32, path: u32) -> PathSampler {
+        PathSampler::new(
+            self.sampler,
+            hash_u64s(&[self.sequence_seed, pixel as u64, BACKWARD_STREAM]),
+            (self.phase.max(1) - 1) * self.camera_paths as u64 + path as u64,
+            Rng::keyed(&[
+                self.seed,
+                self.phase,
+                pixel as u64,
+                path as u64,
+                BACKWARD_STREAM,
+            ]),
+        )
+    }
+
+    /// The sampler of light path `index` of `stream` in this phase: the phase number indexes
+    /// the sequence of that light path slot.
+    #[inline]
+    fn light_sampler(&self, stream: u64, index: u64) -> PathSampler {
+        PathSampler::new(
+            self.sampler,
+            hash_u64s(&[self.sequence_seed, stream, index, FORWARD_STREAM]),
+            self.phase.max(1) - 1,
+            Rng::keyed(&[self.seed, self.phase, stream, index, FORWARD_STREAM]),
+        )
     }
 
     /// Colour weights for a path (or a merged pair of subpaths) by whether it is hero-only.
@@ -175,12 +212,12 @@ fn imphoton_factor(world: &World, hit: &SurfaceHit, wl: &Wavelengths) -> Sampled
 /// Emission found by sampling the BSDF at a diffuse vertex, MIS-weighted against light
 /// sampling (the second half of direct lighting). Returns `f·|cos|·Le·w/pdf` without β.
 #[inline]
-fn bsdf_sampled_emission(
+fn bsdf_sampled_emission<S: Sampler>(
     world: &World,
     hit: &SurfaceHit,
     wo: Vec3,
     wl: &mut Wavelengths,
-    rng: &mut Rng,
+    sampler: &mut S,
     counters: &mut Counters,
 ) -> SampledSpectrum {
     let mat = world.material(hit.material);
@@ -188,8 +225,8 @@ fn bsdf_sampled_emission(
         wo,
         &hit.geo,
         wl,
-        rng.next_f32(),
-        rng.next_2d(),
+        sampler.get_1d(Role::BsdfComponent),
+        sampler.get_2d(Role::BsdfDirection),
         TransportMode::Radiance,
     ) else {
         return SampledSpectrum::ZERO;
@@ -232,158 +269,18 @@ pub fn backward_pixel(
     let mut rgb = [0.0f32; 3];
     let share = 1.0 / params.camera_paths as f32;
     for s in 0..params.camera_paths {
-        let mut rng = Rng::keyed(&[
-            params.seed,
-            params.phase,
-            pixel as u64,
-            s as u64,
-            BACKWARD_STREAM,
-        ]);
-        let mut wl = params.wavelengths;
-        let (mut o, mut d) = world.camera.generate_ray(px, py, rng.next_2d());
-        counters.camera_paths += 1;
-        let mut beta = SampledSpectrum::splat(share);
-        let mut l = SampledSpectrum::ZERO;
-        let mut chain = 0u32;
-        let mut eta_scale = 1.0f32;
-        // Non-delta vertices passed before the imphoton vertex, and the density with which
-        // the last of them sampled the direction the path arrived along (for the MIS weight of
-        // emission found that way against next-event estimation there; 0 after a delta lobe).
-        let mut prefix_vertices = 0u32;
-        let mut prefix_pdf = 0.0f32;
-        for _ in 0..params.max_depth {
-            counters.rays += 1;
-            let Some(hit) = world.intersect(o, d, f32::INFINITY) else {
-                break;
-            };
-            let mat = world.material(hit.material);
-            beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, &wl);
-            let wo = -d;
-            if mat.is_emissive() {
-                let w = if prefix_pdf > 0.0 {
-                    power_heuristic(prefix_pdf, emitter_hit_pdf(world, &hit, wo))
-                } else {
-                    1.0
-                };
-                let wanted = match prefix_vertices {
-                    0 => true,
-                    1 => params.transport.direct,
-                    _ => params.transport.indirect_diffuse,
-                };
-                if wanted {
-                    l += beta * mat.emitted(wo, hit.geo.ng, &wl) * w;
-                }
-            }
-            if params.transport.dispersion && mat.is_dispersive() && mat.is_non_delta() {
-                wl.terminate_secondary();
-                keep_hero_only(&mut beta);
-            }
-            if mat.gathers() {
-                if params.transport.direct && params.estimator == Estimator::Seed {
-                    l += beta * direct_light(world, &hit, wo, &wl, &mut rng, counters);
-                    let mut wl_bsdf = wl;
-                    l += beta
-                        * bsdf_sampled_emission(world, &hit, wo, &mut wl_bsdf, &mut rng, counters);
-                }
-                let side = if wo.dot(hit.geo.ng) >= 0.0 { 1.0 } else { -1.0 };
-                let (normal, shading_normal) = (hit.geo.ng * side, hit.geo.ns * side);
-                // `A · N_L` of the imphoton left here: how densely merges can find this path.
-                let mut merge_scale = 0.0;
-                if params.transport.needs_light_paths() && wo.dot(shading_normal) > 0.0 {
-                    let mut weight = beta * imphoton_factor(world, &hit, &wl);
-                    let hero_only = wl.secondary_terminated();
-                    if hero_only {
-                        keep_hero_only(&mut weight);
-                    }
-                    if weight.is_finite() && !weight.is_black() {
-                        // Near an edge of its surface the disc is clipped; the weight carries
-                        // the lost area back so the clipped estimate is not darker.
-                        let (clip_outward, clip_distance) = world
-                            .nearest_boundary(&hit, params.radius)
-                            .map_or((Vec3::Z, f32::INFINITY), |c| (c.outward, c.distance));
-                        weight *= clip_area_gain(params.radius, clip_distance);
-                        merge_scale =
-                            clipped_disc_area(params.radius, clip_distance) * params.light_paths;
-                        let glossy = (!mat.is_lambertian()).then_some(GlossyRecord {
-                            wo,
-                            material: hit.material,
-                            uv: hit.geo.uv,
-                        });
-                        out.push(Imphoton {
-                            position: hit.p,
-                            normal,
-                            shading_normal,
-                            pixel_and_flags: slot
-                                | if hero_only { SECONDARY_TERMINATED } else { 0 },
-                            weight: weight.0,
-                            clip_outward,
-                            clip_distance,
-                            glossy,
-                        });
-                        counters.imphotons += 1;
-                    }
-                }
-                if params.estimator == Estimator::Mis {
-                    l += walk_past_imphoton(
-                        world,
-                        params,
-                        &hit,
-                        wo,
-                        beta,
-                        &mut wl,
-                        &mut rng,
-                        merge_scale,
-                        prefix_vertices,
-                        counters,
-                    );
-                }
-                break;
-            }
-            // A lobe too narrow to gather on: next-event estimation here (weighted against the
-            // BSDF sample below finding the emitter), then on to the next vertex.
-            let nee_here = mat.is_non_delta()
-                && if prefix_vertices == 0 {
-                    params.transport.direct
-                } else {
-                    params.transport.indirect_diffuse
-                };
-            if nee_here {
-                l += beta * direct_light(world, &hit, wo, &wl, &mut rng, counters);
-            }
-            if mat.is_non_delta() {
-                prefix_vertices += 1;
-            } else if !params.transport.camera_specular {
-                break;
-            }
-            let Some(bs) = sample_bsdf(
-                mat,
-                wo,
-                &hit,
-                &mut wl,
-                &mut rng,
-                params.transport,
-                TransportMode::Radiance,
-            ) else {
-                break;
-            };
-            beta *= bs.f * (bs.wi.dot(hit.geo.ns).abs() / bs.pdf);
-            if wl.secondary_terminated() {
-                keep_hero_only(&mut beta);
-            }
-            prefix_pdf = if bs.delta || !nee_here { 0.0 } else { bs.pdf };
-            chain += 1;
-            eta_scale *= bs.eta * bs.eta;
-            // Roulette on long mirror/glass chains (a closed mirror box never ends them).
-            let carried = beta.max_value() * eta_scale / share;
-            if chain >= 4 && !russian_roulette(&mut beta, carried, &mut rng) {
-                break;
-            }
-            if beta.is_black() {
-                break;
-            }
-            o = world.spawn_origin(&hit, bs.wi);
-            d = bs.wi;
-        }
+        let mut sampler = params.camera_sampler(pixel, s);
+        let (l, wl) = camera_path(
+            world,
+            params,
+            px,
+            py,
+            slot,
+            share,
+            &mut sampler,
+            out,
+            counters,
+        );
         if let Some(c) = super::guarded_rgb(&l, &wl, counters) {
             for k in 0..3 {
                 rgb[k] += c[k];
@@ -393,20 +290,190 @@ pub fn backward_pixel(
     rgb
 }
 
+/// One camera path of [`backward_pixel`], drawing from `sampler`, carrying `share` of the
+/// pixel's weight: its estimate (without the imphoton's later gathers) and wavelengths.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn camera_path<S: Sampler>(
+    world: &World,
+    params: &PhaseParams,
+    px: u32,
+    py: u32,
+    slot: u32,
+    share: f32,
+    sampler: &mut S,
+    out: &mut Vec<Imphoton>,
+    counters: &mut Counters,
+) -> (SampledSpectrum, Wavelengths) {
+    let mut wl = params.wavelengths;
+    let (mut o, mut d) = world
+        .camera
+        .generate_ray(px, py, sampler.get_2d(Role::PixelPosition));
+    counters.camera_paths += 1;
+    let mut beta = SampledSpectrum::splat(share);
+    let mut l = SampledSpectrum::ZERO;
+    let mut chain = 0u32;
+    let mut eta_scale = 1.0f32;
+    // Non-delta vertices passed before the imphoton vertex, and the density with which
+    // the last of them sampled the direction the path arrived along (for the MIS weight of
+    // emission found that way against next-event estimation there; 0 after a delta lobe).
+    let mut prefix_vertices = 0u32;
+    let mut prefix_pdf = 0.0f32;
+    for _ in 0..params.max_depth {
+        counters.rays += 1;
+        let Some(hit) = world.intersect(o, d, f32::INFINITY) else {
+            break;
+        };
+        let mat = world.material(hit.material);
+        beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, &wl);
+        let wo = -d;
+        if mat.is_emissive() {
+            let w = if prefix_pdf > 0.0 {
+                power_heuristic(prefix_pdf, emitter_hit_pdf(world, &hit, wo))
+            } else {
+                1.0
+            };
+            let wanted = match prefix_vertices {
+                0 => true,
+                1 => params.transport.direct,
+                _ => params.transport.indirect_diffuse,
+            };
+            if wanted {
+                l += beta * mat.emitted(wo, hit.geo.ng, &wl) * w;
+            }
+        }
+        if params.transport.dispersion && mat.is_dispersive() && mat.is_non_delta() {
+            wl.terminate_secondary();
+            keep_hero_only(&mut beta);
+        }
+        if mat.gathers() {
+            if params.transport.direct && params.estimator == Estimator::Seed {
+                l += beta * direct_light(world, &hit, wo, &wl, sampler, counters);
+                let mut wl_bsdf = wl;
+                l += beta * bsdf_sampled_emission(world, &hit, wo, &mut wl_bsdf, sampler, counters);
+            }
+            let side = if wo.dot(hit.geo.ng) >= 0.0 { 1.0 } else { -1.0 };
+            let (normal, shading_normal) = (hit.geo.ng * side, hit.geo.ns * side);
+            // `A · N_L` of the imphoton left here: how densely merges can find this path.
+            let mut merge_scale = 0.0;
+            if params.transport.needs_light_paths() && wo.dot(shading_normal) > 0.0 {
+                let mut weight = beta * imphoton_factor(world, &hit, &wl);
+                let hero_only = wl.secondary_terminated();
+                if hero_only {
+                    keep_hero_only(&mut weight);
+                }
+                if weight.is_finite() && !weight.is_black() {
+                    // Near an edge of its surface the disc is clipped; the weight carries
+                    // the lost area back so the clipped estimate is not darker.
+                    let (clip_outward, clip_distance) = world
+                        .nearest_boundary(&hit, params.radius)
+                        .map_or((Vec3::Z, f32::INFINITY), |c| (c.outward, c.distance));
+                    weight *= clip_area_gain(params.radius, clip_distance);
+                    merge_scale =
+                        clipped_disc_area(params.radius, clip_distance) * params.light_paths;
+                    let glossy = (!mat.is_lambertian()).then_some(GlossyRecord {
+                        wo,
+                        material: hit.material,
+                        uv: hit.geo.uv,
+                    });
+                    out.push(Imphoton {
+                        position: hit.p,
+                        normal,
+                        shading_normal,
+                        pixel_and_flags: slot | if hero_only { SECONDARY_TERMINATED } else { 0 },
+                        weight: weight.0,
+                        clip_outward,
+                        clip_distance,
+                        glossy,
+                    });
+                    counters.imphotons += 1;
+                }
+            }
+            if params.estimator == Estimator::Mis {
+                l += walk_past_imphoton(
+                    world,
+                    params,
+                    &hit,
+                    wo,
+                    beta,
+                    &mut wl,
+                    sampler,
+                    merge_scale,
+                    prefix_vertices,
+                    counters,
+                );
+            }
+            break;
+        }
+        // A lobe too narrow to gather on: next-event estimation here (weighted against the
+        // BSDF sample below finding the emitter), then on to the next vertex.
+        let nee_here = mat.is_non_delta()
+            && if prefix_vertices == 0 {
+                params.transport.direct
+            } else {
+                params.transport.indirect_diffuse
+            };
+        if nee_here {
+            l += beta * direct_light(world, &hit, wo, &wl, sampler, counters);
+        }
+        if mat.is_non_delta() {
+            prefix_vertices += 1;
+        } else if !params.transport.camera_specular {
+            break;
+        }
+        let Some(bs) = sample_bsdf(
+            mat,
+            wo,
+            &hit,
+            &mut wl,
+            sampler,
+            params.transport,
+            TransportMode::Radiance,
+        ) else {
+            break;
+        };
+        beta *= bs.f * (bs.wi.dot(hit.geo.ns).abs() / bs.pdf);
+        if wl.secondary_terminated() {
+            keep_hero_only(&mut beta);
+        }
+        prefix_pdf = if bs.delta || !nee_here { 0.0 } else { bs.pdf };
+        chain += 1;
+        eta_scale *= bs.eta * bs.eta;
+        // Roulette on long mirror/glass chains (a closed mirror box never ends them).
+        let carried = beta.max_value() * eta_scale / share;
+        if chain >= 4 && !russian_roulette(&mut beta, carried, sampler) {
+            break;
+        }
+        if beta.is_black() {
+            break;
+        }
+        o = world.spawn_origin(&hit, bs.wi);
+        d = bs.wi;
+        sampler.next_vertex();
+    }
+    (l, wl)
+}
+
 /// Samples a scattering direction; with dispersion off, a dispersive interface refracts
 /// every wavelength the hero's way instead of dropping the secondaries.
 #[inline]
-pub(crate) fn sample_bsdf(
+pub(crate) fn sample_bsdf<S: Sampler>(
     mat: &crate::materials::Material,
     wo: Vec3,
     hit: &SurfaceHit,
     wl: &mut Wavelengths,
-    rng: &mut Rng,
+    sampler: &mut S,
     transport: Transport,
     mode: TransportMode,
 ) -> Option<crate::materials::BsdfSample> {
     let before = *wl;
-    let s = mat.sample(wo, &hit.geo, wl, rng.next_f32(), rng.next_2d(), mode);
+    let s = mat.sample(
+        wo,
+        &hit.geo,
+        wl,
+        sampler.get_1d(Role::BsdfComponent),
+        sampler.get_2d(Role::BsdfDirection),
+        mode,
+    );
     if !transport.dispersion {
         *wl = before;
     }
@@ -444,16 +511,27 @@ pub fn forward_path(
     stream: u64,
     index: u64,
     counters: &mut Counters,
+    gather: impl FnMut(&GatherPoint, &mut Counters),
+) -> u32 {
+    let mut sampler = params.light_sampler(stream, index);
+    forward_path_with(world, params, &mut sampler, counters, gather)
+}
+
+/// [`forward_path`] drawing from `sampler`.
+pub(crate) fn forward_path_with<S: Sampler>(
+    world: &World,
+    params: &PhaseParams,
+    sampler: &mut S,
+    counters: &mut Counters,
     mut gather: impl FnMut(&GatherPoint, &mut Counters),
 ) -> u32 {
-    let mut rng = Rng::keyed(&[params.seed, params.phase, stream, index, FORWARD_STREAM]);
     let mut wl = params.wavelengths;
     counters.light_paths += 1;
     let (lp, dir, pdf_dir, group) = world.lights.sample_emission(
         params.emission,
-        rng.next_f32(),
-        rng.next_2d(),
-        rng.next_2d(),
+        sampler.get_1d(Role::EmitterChoice),
+        sampler.get_2d(Role::EmitterPoint),
+        sampler.get_2d(Role::EmitterDirection),
     );
     let le = world.material(lp.material).emitted(dir, lp.n, &wl);
     let cos = dir.dot(lp.n);
@@ -544,7 +622,7 @@ pub fn forward_path(
             wi,
             &hit,
             &mut wl,
-            &mut rng,
+            sampler,
             transport,
             TransportMode::Importance,
         ) else {
@@ -565,7 +643,7 @@ pub fn forward_path(
             keep_hero_only(&mut beta);
         }
         let carried = beta.max_value() / start_max;
-        if depth >= 3 && !russian_roulette(&mut beta, carried, &mut rng) {
+        if depth >= 3 && !russian_roulette(&mut beta, carried, sampler) {
             break;
         }
         if beta.is_black() {
@@ -573,6 +651,7 @@ pub fn forward_path(
         }
         o = world.spawn_origin(&hit, s.wi);
         d = s.wi;
+        sampler.next_vertex();
     }
     group
 }

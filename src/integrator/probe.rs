@@ -33,6 +33,8 @@ pub fn probe_view(world: &World, camera: &Camera, grid: u32) -> ViewProbe {
             camera_specular: true,
             dispersion: false,
         },
+        sampler: crate::sampling::SamplerKind::Independent,
+        sequence_seed: 0,
     };
     let grid = grid.max(1);
     let mut counters = Counters::default();

@@ -33,6 +33,7 @@ use crate::integrator::{
     gather_contribution, gather_normalisation, gathered_estimate,
 };
 use crate::lights::EmissionSelection;
+use crate::sampling::SamplerKind;
 use crate::spectral::luminance_of_rgb;
 use crate::util::{AtomicF32, Counters, Rng};
 use crate::world::World;
@@ -85,6 +86,10 @@ pub struct ImphotonJob {
     pub adapt_emission: bool,
     /// Most tiles a group renders in one batch of a phase ([`DEFAULT_BATCH_TILES`]).
     pub batch_tiles: usize,
+    /// Which sequence paths draw from, and the key of its scrambles (shared by the processes
+    /// and resumed runs of one render; see [`crate::sampling::PathSampler`]).
+    pub sampler: SamplerKind,
+    pub sequence_seed: u64,
 }
 
 /// Tiles per batch by default: 64 tiles are 65 536 pixels, an imphoton map of about 3.4 MB,
@@ -495,6 +500,8 @@ fn run_phase(
         );
         params.transport = job.transport;
         params.estimator = job.estimator;
+        params.sampler = job.sampler;
+        params.sequence_seed = job.sequence_seed;
         // The merge density's N: every group's batch queries the maps of the others.
         params.light_paths = (light_paths * shared.groups.len() as u64) as f32;
         let run = PhaseRun {

@@ -4,6 +4,7 @@
 use super::{ImphotonJob, Mode, PathJob};
 use crate::effects::{EffectsChoice, analyse};
 use crate::integrator::{Estimator, PathSettings, RadiusSchedule, Transport, initial_radius};
+use crate::sampling::SamplerKind;
 use crate::scene::{SceneDesc, builtin_cornell_box, load_scene, parse_camera_override};
 use crate::util::hash_u64s;
 use crate::world::World;
@@ -11,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Bumped whenever the encoded form changes; a worker refuses other versions.
-pub const JOB_VERSION: u32 = 3;
+pub const JOB_VERSION: u32 = 4;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum SceneRef {
@@ -62,6 +63,11 @@ pub struct JobDescription {
     pub continues: Option<u64>,
     /// Which effects to simulate: all, what the scene needs, or a given set.
     pub effects: EffectsChoice,
+    /// Which sequence paths draw their samples from.
+    pub sampler: SamplerKind,
+    /// Keys the Sobol scrambles: kept by every node and every resumed run of a render (unlike
+    /// `seed`), so their phase or sample numbers index one sequence per pixel.
+    pub sequence_seed: u64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -168,6 +174,22 @@ impl JobDescription {
         }
     }
 
+    /// The scramble key of node `node`'s `generation`-th process: the render's own for the
+    /// first generation; a respawned worker renders phase numbers its predecessor may have
+    /// rendered too, so it must not repeat their points.
+    pub fn node_sequence_seed(&self, node: u32, generation: u32) -> u64 {
+        if generation == 0 {
+            self.sequence_seed
+        } else {
+            hash_u64s(&[
+                self.sequence_seed,
+                node as u64,
+                generation as u64,
+                0x5345_51,
+            ])
+        }
+    }
+
     /// The transport to simulate in `world`: everything, or what the effects analysis finds.
     pub fn transport(&self, world: &World) -> Transport {
         match &self.effects {
@@ -232,6 +254,8 @@ impl JobDescription {
             estimator: *estimator,
             adapt_emission: *adapt_emission,
             batch_tiles: super::DEFAULT_BATCH_TILES,
+            sampler: self.sampler,
+            sequence_seed: self.node_sequence_seed(node, generation),
         })
     }
 
@@ -241,15 +265,20 @@ impl JobDescription {
             settings: PathSettings {
                 max_depth: self.max_depth.unwrap_or(PathSettings::default().max_depth),
                 transport: self.transport(world),
+                sampler: self.sampler,
+                sequence_seed: self.node_sequence_seed(node, generation),
                 ..PathSettings::default()
             },
             threads: threads.max(1),
-            // Each node (and each respawn) has its own sample streams.
+            // Each node (and each respawn) has its own independent streams.
             seed: hash_u64s(&[self.node_seed(node, generation), node as u64]),
             spp: self.quota_per_node.map(|q| q.min(u32::MAX as u64) as u32),
             time: None,
             spp_per_pass: 1,
-            first_sample: 0,
+            // Node k of N takes the render's sample numbers k, k + N, … after those of the
+            // runs it continues (`first_phase` counts samples here), as phases do.
+            first_sample: self.first_phase.max(1) - 1 + node as u64,
+            sample_stride: self.nodes.max(1) as u64,
         }
     }
 }
@@ -273,6 +302,8 @@ mod tests {
             first_phase: 1,
             continues: None,
             effects: EffectsChoice::Auto,
+            sampler: SamplerKind::Sobol,
+            sequence_seed: 9,
         }
     }
 

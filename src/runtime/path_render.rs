@@ -21,8 +21,11 @@ pub struct PathJob {
     pub time: Option<Duration>,
     /// Samples per pixel per tile visit: more means less scheduling, coarser stopping.
     pub spp_per_pass: u32,
-    /// Sample index of this run's first pass (resume, or several processes on one film).
+    /// Sample number of this run's first sample (resume, or several processes on one film).
     pub first_sample: u64,
+    /// Sample numbers step by this (the number of processes rendering one film), so that
+    /// processes interleave one sequence; 1 for a single process.
+    pub sample_stride: u64,
 }
 
 /// A progress report, sent about every 200 ms and once at the end.
@@ -91,8 +94,9 @@ pub fn render_path(
                         estimates.clear();
                         for (px, py) in film.tile_rect(tile).pixels() {
                             for s in 0..samples {
-                                let index =
-                                    job.first_sample + pass * spp_per_pass as u64 + s as u64;
+                                let index = job.first_sample
+                                    + (pass * spp_per_pass as u64 + s as u64)
+                                        * job.sample_stride.max(1);
                                 if let Some(rgb) = path_sample(
                                     world,
                                     &job.settings,

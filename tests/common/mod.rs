@@ -11,6 +11,16 @@ use imphoton::scene::{CameraDesc, MaterialDesc, MeshDesc, RenderDefaults, SceneD
 use imphoton::spectral::{Spectrum, luminance_of_rgb};
 use imphoton::world::World;
 
+/// The sampler the statistical tests render with: the renderer's default, or the one named by
+/// `IMPHOTON_TEST_SAMPLER` (`sobol` or `independent`), so the same tests check both.
+pub fn test_sampler() -> imphoton::sampling::SamplerKind {
+    match std::env::var("IMPHOTON_TEST_SAMPLER").as_deref() {
+        Ok("independent") => imphoton::sampling::SamplerKind::Independent,
+        Ok("sobol") => imphoton::sampling::SamplerKind::Sobol,
+        _ => imphoton::sampling::SamplerKind::default(),
+    }
+}
+
 /// An icosphere of `radius` around `center`, subdivided `levels` times. With `inward` the
 /// triangles wind so their normals point to the centre.
 pub fn icosphere(
@@ -176,13 +186,18 @@ pub fn render_path_film(desc: &SceneDesc, spp: u32, seed: u64, threads: usize) -
     let world = World::from_desc(desc).expect("test scene must build");
     let film = Film::new(desc.camera.resolution[0], desc.camera.resolution[1]);
     let job = PathJob {
-        settings: PathSettings::default(),
+        settings: PathSettings {
+            sampler: test_sampler(),
+            sequence_seed: seed,
+            ..PathSettings::default()
+        },
         threads,
         seed,
         spp: Some(spp),
         time: None,
         spp_per_pass: 1,
         first_sample: 0,
+        sample_stride: 1,
     };
     render_path(&world, &film, &job, &RenderControl::default(), &mut |_| {});
     film.snapshot()
@@ -218,6 +233,8 @@ pub fn imphoton_job(
         estimator: imphoton::integrator::Estimator::Mis,
         adapt_emission: true,
         batch_tiles: imphoton::runtime::DEFAULT_BATCH_TILES,
+        sampler: test_sampler(),
+        sequence_seed: seed,
     }
 }
 

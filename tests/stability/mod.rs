@@ -10,6 +10,16 @@ use imphoton::util::Counters;
 use imphoton::world::World;
 use std::path::PathBuf;
 
+/// The sampler the statistical tests render with: the renderer's default, or the one named by
+/// `IMPHOTON_TEST_SAMPLER` (`sobol` or `independent`), so the same tests check both.
+pub fn test_sampler() -> imphoton::sampling::SamplerKind {
+    match std::env::var("IMPHOTON_TEST_SAMPLER").as_deref() {
+        Ok("independent") => imphoton::sampling::SamplerKind::Independent,
+        Ok("sobol") => imphoton::sampling::SamplerKind::Sobol,
+        _ => imphoton::sampling::SamplerKind::default(),
+    }
+}
+
 /// Every hard case, by directory name under `scenes/hard/`.
 pub const HARD_CASES: [&str; 17] = [
     "diffuse-furnace",
@@ -61,13 +71,18 @@ pub fn path_film_and_counters(desc: &SceneDesc, spp: u32, seed: u64) -> (FilmDat
     let world = World::from_desc(desc).expect("hard scene must build a world");
     let film = Film::new(desc.camera.resolution[0], desc.camera.resolution[1]);
     let job = PathJob {
-        settings: PathSettings::default(),
+        settings: PathSettings {
+            sampler: test_sampler(),
+            sequence_seed: seed,
+            ..PathSettings::default()
+        },
         threads: 2,
         seed,
         spp: Some(spp),
         time: None,
         spp_per_pass: 1,
         first_sample: 0,
+        sample_stride: 1,
     };
     let report = render_path(&world, &film, &job, &RenderControl::default(), &mut |_| {});
     (film.snapshot(), report.counters)
@@ -115,6 +130,8 @@ pub fn imphoton_film_and_counters_by(
         estimator,
         adapt_emission: true,
         batch_tiles: imphoton::runtime::DEFAULT_BATCH_TILES,
+        sampler: test_sampler(),
+        sequence_seed: seed,
     };
     let film = Film::new(w, h);
     let report = render_imphoton(&world, &film, &job, &RenderControl::default(), &mut |_| {});
