@@ -140,14 +140,18 @@ impl<'a> PhaseParams<'a> {
         )
     }
 
-    /// The sampler of light path `index` of `stream` in this phase: the phase number indexes
-    /// the sequence of that light path slot.
+    /// The sampler of light path `index` of `stream` in this phase. The light paths of one
+    /// stream and phase are consecutive points of one sequence keyed by (stream, phase): they
+    /// stratify the emitters' points and directions among themselves, which is what a phase's
+    /// density estimate averages over. (The alternative, each light path slot's own sequence
+    /// indexed by the phase number, stratifies across phases what is a tiny share of any
+    /// pixel; the two were not measured apart.)
     #[inline]
     fn light_sampler(&self, stream: u64, index: u64) -> PathSampler {
         PathSampler::new(
             self.sampler,
-            hash_u64s(&[self.sequence_seed, stream, index, FORWARD_STREAM]),
-            self.phase.max(1) - 1,
+            hash_u64s(&[self.sequence_seed, stream, self.phase, FORWARD_STREAM]),
+            index,
             Rng::keyed(&[self.seed, self.phase, stream, index, FORWARD_STREAM]),
         )
     }

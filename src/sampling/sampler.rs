@@ -9,7 +9,15 @@
 //! jittered positions inside the pixel; issue 18 replaces the jitter by this sequence.)
 
 use super::sobol::{fraction_to_f32, scrambled_sobol_1d_bits, scrambled_sobol_2d_bits};
-use crate::util::{Rng, hash_u64s};
+use crate::util::Rng;
+
+/// The SplitMix64 finaliser: one key per slot from the path's key.
+#[inline]
+fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
 
 /// Which sequence a render draws its path samples from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -142,10 +150,13 @@ impl PathSampler {
         }
     }
 
+    /// The scramble key of `role`'s slot at the current vertex, or `None` for padding.
     #[inline]
-    fn slot(&self, role: Role) -> Option<u32> {
+    fn slot_key(&self, role: Role) -> Option<u64> {
         match self.kind {
-            SamplerKind::Sobol => dimension_slot(role, self.vertex),
+            SamplerKind::Sobol => dimension_slot(role, self.vertex).map(|slot| {
+                mix64(self.key ^ (slot as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+            }),
             SamplerKind::Independent => None,
         }
     }
@@ -159,20 +170,16 @@ impl Sampler for PathSampler {
 
     #[inline]
     fn get_1d(&mut self, role: Role) -> f32 {
-        match self.slot(role) {
-            Some(slot) => fraction_to_f32(scrambled_sobol_1d_bits(
-                self.index,
-                hash_u64s(&[self.key, slot as u64]),
-            )),
+        match self.slot_key(role) {
+            Some(key) => fraction_to_f32(scrambled_sobol_1d_bits(self.index, key)),
             None => self.padding.next_f32(),
         }
     }
 
     #[inline]
     fn get_2d(&mut self, role: Role) -> [f32; 2] {
-        match self.slot(role) {
-            Some(slot) => scrambled_sobol_2d_bits(self.index, hash_u64s(&[self.key, slot as u64]))
-                .map(fraction_to_f32),
+        match self.slot_key(role) {
+            Some(key) => scrambled_sobol_2d_bits(self.index, key).map(fraction_to_f32),
             None => self.padding.next_2d(),
         }
     }
@@ -237,6 +244,7 @@ impl<S: Sampler> Sampler for RecordingSampler<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::util::hash_u64s;
 
     const ROLES: [Role; 10] = [
         Role::PixelPosition,

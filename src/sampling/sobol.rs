@@ -24,19 +24,39 @@ const SOBOL_DIM1: [u32; 32] = {
     columns
 };
 
+/// Dimension 1 of the bytes of an index: `SOBOL_DIM1_BYTES[b][v]` is the XOR of the columns
+/// of byte `b`'s set bits in `v`. A shuffled index has all 32 bits random, so four table
+/// look-ups replace a loop over up to 32 bits on every draw.
+const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
+    let mut tables = [[0u32; 256]; 4];
+    let mut b = 0;
+    while b < 4 {
+        let mut v = 0;
+        while v < 256 {
+            let mut y = 0u32;
+            let mut k = 0;
+            while k < 8 {
+                if v >> k & 1 != 0 {
+                    y ^= SOBOL_DIM1[8 * b + k];
+                }
+                k += 1;
+            }
+            tables[b][v] = y;
+            v += 1;
+        }
+        b += 1;
+    }
+    tables
+};
+
 /// The unscrambled first two Sobol coordinates of `index`, as 32-bit fixed-point fractions.
 #[inline]
 pub fn sobol_pair_bits(index: u32) -> [u32; 2] {
-    let mut y = 0u32;
-    let mut bits = index;
-    let mut k = 0;
-    while bits != 0 {
-        if bits & 1 != 0 {
-            y ^= SOBOL_DIM1[k];
-        }
-        bits >>= 1;
-        k += 1;
-    }
+    let [b0, b1, b2, b3] = index.to_le_bytes();
+    let y = SOBOL_DIM1_BYTES[0][b0 as usize]
+        ^ SOBOL_DIM1_BYTES[1][b1 as usize]
+        ^ SOBOL_DIM1_BYTES[2][b2 as usize]
+        ^ SOBOL_DIM1_BYTES[3][b3 as usize];
     [index.reverse_bits(), y]
 }
 
@@ -45,13 +65,19 @@ pub fn sobol_pair_bits(index: u32) -> [u32; 2] {
 /// same size (pbrt-v4's `FastOwenScrambler`, which works on the reversed bits).
 #[inline]
 pub fn owen_scramble(v: u32, seed: u32) -> u32 {
-    let mut v = v.reverse_bits();
+    owen_scramble_reversed(v.reverse_bits(), seed).reverse_bits()
+}
+
+/// [`owen_scramble`] on a bit-reversed fraction, returning it bit-reversed: the hash works in
+/// that order, where the draws below keep their values (x86 has no bit reversal instruction).
+#[inline]
+fn owen_scramble_reversed(mut v: u32, seed: u32) -> u32 {
     v ^= v.wrapping_mul(0x3d20_adea);
     v = v.wrapping_add(seed);
     v = v.wrapping_mul((seed >> 16) | 1);
     v ^= v.wrapping_mul(0x0552_6c56);
     v ^= v.wrapping_mul(0x53a2_2864);
-    v.reverse_bits()
+    v
 }
 
 /// Converts a 32-bit fraction to a float in [0, 1): the top 24 bits, so it never rounds to 1.
@@ -60,21 +86,28 @@ pub fn fraction_to_f32(v: u32) -> f32 {
     (v >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
-/// Three independent 32-bit scramble seeds from one 64-bit key (index shuffle, x, y).
+/// Three 32-bit scramble seeds (index shuffle, x, y) from a well-mixed 64-bit key: its two
+/// halves and the high half of its product with an odd constant (one multiply, where a
+/// further hash per draw would cost as much as the rest of the draw).
 #[inline]
 fn seeds_of(key: u64) -> [u32; 3] {
-    let a = crate::util::hash_u64s(&[key]);
-    let b = crate::util::hash_u64s(&[key, 1]);
-    [a as u32, (a >> 32) as u32, b as u32]
+    [
+        key as u32,
+        (key >> 32) as u32,
+        (key.wrapping_mul(0xD6E8_FEB8_6659_FD93) >> 32) as u32,
+    ]
 }
 
-/// Sample `index` of the shuffled, Owen-scrambled 2D Sobol sequence keyed by `key`, as
-/// 32-bit fractions. Any aligned block of `2ᵏ` indices is a (0,k,2)-net.
+/// Sample `index` of the shuffled, Owen-scrambled 2D Sobol sequence keyed by `key` (a hash:
+/// its bits seed the scrambles directly), as 32-bit fractions. Any aligned block of `2ᵏ` indices is a (0,k,2)-net.
 #[inline]
 pub fn scrambled_sobol_2d_bits(index: u32, key: u64) -> [u32; 2] {
     let [shuffle, sx, sy] = seeds_of(key);
-    let [x, y] = sobol_pair_bits(owen_scramble(index, shuffle));
-    [owen_scramble(x, sx), owen_scramble(y, sy)]
+    let shuffled = owen_scramble(index, shuffle);
+    // Dimension 0 is the reversed index, so its reversed form is the index itself.
+    let x = owen_scramble_reversed(shuffled, sx).reverse_bits();
+    let y = owen_scramble(sobol_pair_bits(shuffled)[1], sy);
+    [x, y]
 }
 
 /// Sample `index` of the shuffled, Owen-scrambled 1D Sobol (van der Corput) sequence keyed by
@@ -83,7 +116,7 @@ pub fn scrambled_sobol_2d_bits(index: u32, key: u64) -> [u32; 2] {
 #[inline]
 pub fn scrambled_sobol_1d_bits(index: u32, key: u64) -> u32 {
     let [shuffle, sx, _] = seeds_of(key);
-    owen_scramble(owen_scramble(index, shuffle).reverse_bits(), sx)
+    owen_scramble_reversed(owen_scramble(index, shuffle), sx).reverse_bits()
 }
 
 #[cfg(test)]
