@@ -61,6 +61,28 @@ pub(crate) fn russian_roulette<S: Sampler>(
     true
 }
 
+/// The lobe-choice and direction numbers for `mat.sample`, drawn only where the BSDF reads
+/// them (a Lambertian surface reads no lobe choice, a mirror nothing): each draw of the Sobol
+/// sampler costs a few scrambles.
+#[inline]
+pub(crate) fn bsdf_numbers<S: Sampler>(
+    mat: &crate::materials::Material,
+    sampler: &mut S,
+) -> (f32, [f32; 2]) {
+    let (reads_component, reads_direction) = mat.sample_reads();
+    let uc = if reads_component {
+        sampler.get_1d(Role::BsdfComponent)
+    } else {
+        0.5
+    };
+    let u = if reads_direction {
+        sampler.get_2d(Role::BsdfDirection)
+    } else {
+        [0.5, 0.5]
+    };
+    (uc, u)
+}
+
 /// Which kinds of light transport the kernels simulate (the `effects` room decides from the
 /// scene; forcing one off changes the image, turning on one the scene cannot have does not).
 /// Paths are classified by their non-delta (diffuse or glossy) vertices between light and

@@ -144,14 +144,8 @@ pub fn trace_radiance<S: Sampler>(
         }
 
         let before = *wl;
-        let Some(s) = mat.sample(
-            wo,
-            &hit.geo,
-            wl,
-            sampler.get_1d(Role::BsdfComponent),
-            sampler.get_2d(Role::BsdfDirection),
-            TransportMode::Radiance,
-        ) else {
+        let (uc, u) = super::bsdf_numbers(mat, sampler);
+        let Some(s) = mat.sample(wo, &hit.geo, wl, uc, u, TransportMode::Radiance) else {
             break;
         };
         if !transport.dispersion {

@@ -225,14 +225,8 @@ fn bsdf_sampled_emission<S: Sampler>(
     counters: &mut Counters,
 ) -> SampledSpectrum {
     let mat = world.material(hit.material);
-    let Some(s) = mat.sample(
-        wo,
-        &hit.geo,
-        wl,
-        sampler.get_1d(Role::BsdfComponent),
-        sampler.get_2d(Role::BsdfDirection),
-        TransportMode::Radiance,
-    ) else {
+    let (uc, u) = super::bsdf_numbers(mat, sampler);
+    let Some(s) = mat.sample(wo, &hit.geo, wl, uc, u, TransportMode::Radiance) else {
         return SampledSpectrum::ZERO;
     };
     counters.rays += 1;
@@ -470,14 +464,8 @@ pub(crate) fn sample_bsdf<S: Sampler>(
     mode: TransportMode,
 ) -> Option<crate::materials::BsdfSample> {
     let before = *wl;
-    let s = mat.sample(
-        wo,
-        &hit.geo,
-        wl,
-        sampler.get_1d(Role::BsdfComponent),
-        sampler.get_2d(Role::BsdfDirection),
-        mode,
-    );
+    let (uc, u) = super::bsdf_numbers(mat, sampler);
+    let s = mat.sample(wo, &hit.geo, wl, uc, u, mode);
     if !transport.dispersion {
         *wl = before;
     }

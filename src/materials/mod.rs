@@ -449,6 +449,18 @@ impl Material {
         }
     }
 
+    /// Which of [`Self::sample`]'s numbers the BSDF reads: the lobe choice `uc`, the direction
+    /// `u`. Samplers need not spend draws on the others.
+    #[inline]
+    pub fn sample_reads(&self) -> (bool, bool) {
+        match &self.bsdf {
+            Bsdf::Lambertian(_) | Bsdf::RoughConductor(_) => (false, true),
+            Bsdf::Mirror(_) | Bsdf::Black => (false, false),
+            Bsdf::Dielectric(_) => (true, false),
+            Bsdf::RoughDielectric(_) | Bsdf::Glossy(_) => (true, true),
+        }
+    }
+
     /// Samples an incident direction for outgoing `wo`. A dispersive dielectric terminates the
     /// secondary wavelengths of `wl`, since the direction it picks is the hero's alone.
     /// `uc` chooses between lobes, `u` places the direction.

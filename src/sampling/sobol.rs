@@ -24,9 +24,10 @@ const SOBOL_DIM1: [u32; 32] = {
     columns
 };
 
-/// Dimension 1 of the bytes of an index: `SOBOL_DIM1_BYTES[b][v]` is the XOR of the columns
-/// of byte `b`'s set bits in `v`. A shuffled index has all 32 bits random, so four table
-/// look-ups replace a loop over up to 32 bits on every draw.
+/// Dimension 1 of the bytes of an index, bit-reversed (the order the scramble works in):
+/// `SOBOL_DIM1_BYTES[b][v]` is the XOR of the reversed columns of byte `b`'s set bits in `v`.
+/// A shuffled index has all 32 bits random, so four table look-ups replace a loop over up to
+/// 32 bits on every draw.
 const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
     let mut tables = [[0u32; 256]; 4];
     let mut b = 0;
@@ -37,7 +38,7 @@ const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
             let mut k = 0;
             while k < 8 {
                 if v >> k & 1 != 0 {
-                    y ^= SOBOL_DIM1[8 * b + k];
+                    y ^= SOBOL_DIM1[8 * b + k].reverse_bits();
                 }
                 k += 1;
             }
@@ -52,12 +53,20 @@ const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
 /// The unscrambled first two Sobol coordinates of `index`, as 32-bit fixed-point fractions.
 #[inline]
 pub fn sobol_pair_bits(index: u32) -> [u32; 2] {
+    [
+        index.reverse_bits(),
+        sobol_dim1_reversed(index).reverse_bits(),
+    ]
+}
+
+/// Sobol dimension 1 of `index`, bit-reversed.
+#[inline]
+fn sobol_dim1_reversed(index: u32) -> u32 {
     let [b0, b1, b2, b3] = index.to_le_bytes();
-    let y = SOBOL_DIM1_BYTES[0][b0 as usize]
+    SOBOL_DIM1_BYTES[0][b0 as usize]
         ^ SOBOL_DIM1_BYTES[1][b1 as usize]
         ^ SOBOL_DIM1_BYTES[2][b2 as usize]
-        ^ SOBOL_DIM1_BYTES[3][b3 as usize];
-    [index.reverse_bits(), y]
+        ^ SOBOL_DIM1_BYTES[3][b3 as usize]
 }
 
 /// A nested uniform (Owen) scramble of the fixed-point fraction `v`: each bit is flipped by a
@@ -106,7 +115,7 @@ pub fn scrambled_sobol_2d_bits(index: u32, key: u64) -> [u32; 2] {
     let shuffled = owen_scramble(index, shuffle);
     // Dimension 0 is the reversed index, so its reversed form is the index itself.
     let x = owen_scramble_reversed(shuffled, sx).reverse_bits();
-    let y = owen_scramble(sobol_pair_bits(shuffled)[1], sy);
+    let y = owen_scramble_reversed(sobol_dim1_reversed(shuffled), sy).reverse_bits();
     [x, y]
 }
 
