@@ -28,7 +28,8 @@ pub fn log_log_svg(title: &str, x_label: &str, y_label: &str, series: &[Series])
     let pts = series
         .iter()
         .flat_map(|s| s.points.iter())
-        .filter(|(x, y)| *x > 0.0 && *y > 0.0);
+        // Log axes: a first merge before any phase logs an infinite estimated error.
+        .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for &(x, y) in pts {
         x0 = x0.min(x);
@@ -122,7 +123,7 @@ pub fn log_log_svg(title: &str, x_label: &str, y_label: &str, series: &[Series])
         let path: Vec<String> = s
             .points
             .iter()
-            .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+            .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
             .map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y)))
             .collect();
         if path.is_empty() {
@@ -169,4 +170,24 @@ fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn infinite_errors_are_left_out_of_the_axes() {
+        // A convergence log's first merge, before any phase, has an infinite estimated error;
+        // it once made the tick loop run to i32::MAX decades (and memory without bound).
+        let series = [Series {
+            label: "estimated".into(),
+            points: vec![(1.0, f64::INFINITY), (2.0, 0.5), (100.0, 0.05)],
+            dashed: true,
+            colour: COLOURS[0],
+        }];
+        let svg = log_log_svg("t", "seconds", "error", &series);
+        assert!(svg.len() < 100_000, "{} bytes", svg.len());
+        assert!(!svg.contains("inf") && !svg.contains("NaN"));
+    }
 }
