@@ -185,7 +185,7 @@ impl JobDescription {
                 self.sequence_seed,
                 node as u64,
                 generation as u64,
-                0x5345_51,
+                0x0053_4551,
             ])
         }
     }

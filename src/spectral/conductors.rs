@@ -68,6 +68,8 @@ impl Metal {
 }
 
 /// Al: [wavelength nm, n, k].
+// Measured data: a k of 6.28 is aluminium's, not τ.
+#[allow(clippy::approx_constant)]
 pub(super) const ALUMINIUM: &[[f32; 3]] = &[
     [344.40, 0.3640, 4.1700],
     [349.25, 0.3744, 4.2337],
