@@ -4,6 +4,8 @@
 
 mod stability;
 
+use imphoton::sampling::SamplerKind;
+
 use imphoton::film::FilmData;
 use imphoton::spectral::{luminance_of_rgb, spectrum_to_xyz, xyz_to_rgb};
 use stability::*;
@@ -75,7 +77,8 @@ fn dielectric_furnaces_show_the_enclosure_radiance_in_every_pixel() {
     let expected_z2 = (n - 1.0) / (n - 3.0);
     for case in ["dielectric-furnace", "nested-dielectrics"] {
         let desc = hard_scene(case, Some(24));
-        let (data, _) = path_film_and_counters(&desc, spp, 3);
+        // Student's t needs independent samples (see `path_film_and_counters_with`).
+        let (data, _) = path_film_and_counters_with(&desc, spp, 3, SamplerKind::Independent);
         let (z2, se) = z_squared_against_constant(&data, rgb_of_unit_spectrum());
         eprintln!("{case}, path: mean z² = {z2:.4} ± {se:.4} (expected {expected_z2:.4})");
         assert!(

@@ -8,6 +8,10 @@
 
 mod stability;
 
+use imphoton::sampling::SamplerKind;
+
+use imphoton::sampling::SamplerKind;
+
 use imphoton::film::FilmData;
 use stability::*;
 
@@ -64,7 +68,9 @@ fn channel_means(data: &FilmData) -> [(f64, f64); 3] {
 
 #[test]
 fn translated_and_scaled_cornell_boxes_converge_to_the_original_image() {
-    let original = path_film_and_counters(&cornell_original(RES), SPP, 1).0;
+    // Welch's t needs independent samples (see `path_film_and_counters_with`).
+    let original =
+        path_film_and_counters_with(&cornell_original(RES), SPP, 1, SamplerKind::Independent).0;
     // z is close to t with ν = 2(n − 1) degrees of freedom (Welch, equal sample counts).
     let nu = 2.0 * (SPP as f64 - 1.0);
     let expected_z2 = nu / (nu - 2.0);
@@ -77,7 +83,13 @@ fn translated_and_scaled_cornell_boxes_converge_to_the_original_image() {
     .into_iter()
     .enumerate()
     {
-        let variant = path_film_and_counters(&hard_scene(case, Some(RES)), SPP, 10 + seed as u64).0;
+        let variant = path_film_and_counters_with(
+            &hard_scene(case, Some(RES)),
+            SPP,
+            10 + seed as u64,
+            SamplerKind::Independent,
+        )
+        .0;
         let (z2, se, flat) = z_squared(&original, &variant);
         eprintln!(
             "{case}: mean z² = {z2:.4} ± {se:.4} (expected {expected_z2:.4}; {flat} empty pixels)"

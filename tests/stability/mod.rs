@@ -68,11 +68,23 @@ pub fn cornell_original(res: u32) -> SceneDesc {
 
 /// Path-traces `desc` at `spp` samples per pixel; returns the film and the summed counters.
 pub fn path_film_and_counters(desc: &SceneDesc, spp: u32, seed: u64) -> (FilmData, Counters) {
+    path_film_and_counters_with(desc, spp, seed, test_sampler())
+}
+
+/// [`path_film_and_counters`] with the given sampler. Tests whose statistic takes a pixel's
+/// samples as independent (z against the pixel's own spread, Student's t) need
+/// `Independent`: a Sobol pixel's spread overstates the error of its mean, so E[z²] < 1.
+pub fn path_film_and_counters_with(
+    desc: &SceneDesc,
+    spp: u32,
+    seed: u64,
+    sampler: imphoton::sampling::SamplerKind,
+) -> (FilmData, Counters) {
     let world = World::from_desc(desc).expect("hard scene must build a world");
     let film = Film::new(desc.camera.resolution[0], desc.camera.resolution[1]);
     let job = PathJob {
         settings: PathSettings {
-            sampler: test_sampler(),
+            sampler,
             sequence_seed: seed,
             ..PathSettings::default()
         },
