@@ -10,8 +10,6 @@ mod stability;
 
 use imphoton::sampling::SamplerKind;
 
-use imphoton::sampling::SamplerKind;
-
 use imphoton::film::FilmData;
 use stability::*;
 
