@@ -3,7 +3,9 @@
 //! One-sample MIS over the two lobes: the diffuse one is picked with a fixed probability, and
 //! every sample carries the whole `f` over the mixture density.
 
-use super::{BsdfSample, Ggx, LobeFlags, Reflectance, ShadingGeometry, facing, reflect};
+use super::{
+    BsdfSample, Ggx, LobeFlags, Reflectance, ShadingGeometry, facing, reflect, reflection_local,
+};
 use crate::spectral::{DenseSpectrum, SampledSpectrum, Wavelengths};
 use crate::util::{Frame, Vec3};
 use std::f32::consts::FRAC_1_PI;
@@ -62,16 +64,6 @@ impl Glossy {
     }
 
     #[inline]
-    fn local(wo: Vec3, wi: Vec3, g: &ShadingGeometry) -> Option<(Vec3, Vec3)> {
-        let (ng, ns) = facing(wo, g);
-        if wi.dot(ng) <= 0.0 || wi.dot(ns) <= 0.0 || wo.dot(ns) <= 0.0 {
-            return None;
-        }
-        let frame = Frame::from_normal(ns);
-        Some((frame.to_local(wo), frame.to_local(wi)))
-    }
-
-    #[inline]
     pub fn eval(
         &self,
         wo: Vec3,
@@ -79,7 +71,7 @@ impl Glossy {
         g: &ShadingGeometry,
         wl: &Wavelengths,
     ) -> SampledSpectrum {
-        match Self::local(wo, wi, g) {
+        match reflection_local(wo, wi, g) {
             Some((lo, li)) if lo.z > 0.0 && li.z > 0.0 => self.eval_local(lo, li, g.uv, wl).0,
             _ => SampledSpectrum::ZERO,
         }

@@ -508,6 +508,18 @@ pub(crate) fn facing(wo: Vec3, g: &ShadingGeometry) -> (Vec3, Vec3) {
     }
 }
 
+/// `wo` and `wi` in the shading frame of the side `wo` lies on, for a reflection-only lobe;
+/// `None` when `wi` is below either normal or `wo` below the shading normal.
+#[inline]
+pub(crate) fn reflection_local(wo: Vec3, wi: Vec3, g: &ShadingGeometry) -> Option<(Vec3, Vec3)> {
+    let (ng, ns) = facing(wo, g);
+    if wi.dot(ng) <= 0.0 || wi.dot(ns) <= 0.0 || wo.dot(ns) <= 0.0 {
+        return None;
+    }
+    let frame = crate::util::Frame::from_normal(ns);
+    Some((frame.to_local(wo), frame.to_local(wi)))
+}
+
 /// Veach's adjoint correction for shading normals on light paths (importance transport):
 /// `|wo·ns||wi·ng| / (|wo·ng||wi·ns|)`, where `wo` points back along the light path.
 #[inline]

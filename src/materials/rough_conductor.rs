@@ -7,6 +7,7 @@
 
 use super::{
     BsdfSample, Ggx, LobeFlags, SMOOTH_ALPHA, ShadingGeometry, facing, fresnel_conductor, reflect,
+    reflection_local,
 };
 use crate::spectral::{DenseSpectrum, N_WAVELENGTHS, SampledSpectrum, Wavelengths};
 use crate::util::{Frame, Vec3};
@@ -77,16 +78,6 @@ impl RoughConductor {
     /// The local directions on the side of `wo` (z = shading normal), if both lie above
     /// both normals.
     #[inline]
-    fn local(wo: Vec3, wi: Vec3, g: &ShadingGeometry) -> Option<(Vec3, Vec3)> {
-        let (ng, ns) = facing(wo, g);
-        if wi.dot(ng) <= 0.0 || wi.dot(ns) <= 0.0 || wo.dot(ns) <= 0.0 {
-            return None;
-        }
-        let frame = Frame::from_normal(ns);
-        Some((frame.to_local(wo), frame.to_local(wi)))
-    }
-
-    #[inline]
     pub fn eval(
         &self,
         wo: Vec3,
@@ -97,7 +88,7 @@ impl RoughConductor {
         if self.smooth {
             return SampledSpectrum::ZERO;
         }
-        let Some((lo, li)) = Self::local(wo, wi, g) else {
+        let Some((lo, li)) = reflection_local(wo, wi, g) else {
             return SampledSpectrum::ZERO;
         };
         let wm = (lo + li).normalize_or_zero();
@@ -113,7 +104,7 @@ impl RoughConductor {
         if self.smooth {
             return 0.0;
         }
-        let Some((lo, li)) = Self::local(wo, wi, g) else {
+        let Some((lo, li)) = reflection_local(wo, wi, g) else {
             return 0.0;
         };
         let wm = (lo + li).normalize_or_zero();
