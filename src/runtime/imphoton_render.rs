@@ -7,6 +7,8 @@
 //! with its own map and `N · (batch pixels / image pixels)` light paths, so that a map stays
 //! cache-sized and a batch short whatever the image size (the paper's level-1 masks). Every
 //! pixel still gets one estimate per phase, at the phase's radius and wavelengths.
+//! (Issue 21 refines DESIGN.md §2, where a group's mask is one unit of a phase: the mask is
+//! now rendered in these bounded batches.)
 //!
 //! A stop request or an abort is honoured within a work unit (8 rows of a tile, or 256 light
 //! paths): the batch in progress is dropped — none of it reaches the film — and batches the
