@@ -5,10 +5,10 @@
 
 use super::checkpoint::{Checkpoint, Continuation, Digest};
 use super::merge::{Merged, Merger};
-use super::output::{Written, write_preview, write_result, write_result_with_layer};
+use super::output::{Written, write_preview, write_result_with_layer};
 use super::topology::NodePlan;
 use crate::accuracy::{
-    ConvergenceFit, ErrorEstimate, Metric, error_bound, estimate_error, estimate_error_sampled,
+    ConvergenceFit, ErrorEstimate, Metric, error_bound, estimate_error_sampled,
     estimate_error_with_layer, image_error,
 };
 use crate::film::{Exposure, ImageMetadata};
@@ -520,8 +520,9 @@ fn drive(
                 && m.has_this_run()
             {
                 last_write = Instant::now();
-                let meta = metadata_for(req, m, start, &estimate_error(&m.film));
-                let _ = write_result(&req.out, &m.film, &meta, None);
+                let (error, layer) = estimate_error_with_layer(&m.film);
+                let meta = metadata_for(req, m, start, &error);
+                let _ = write_result_with_layer(&req.out, &m.film, layer, &meta, None);
             }
             if let (Some(every), Some(exposure), Some(m)) =
                 (req.preview_every, req.preview, merger.latest())
