@@ -195,7 +195,9 @@ fn imphoton_and_path_tracing_agree_at_a_light_guide_exit() {
         "the caustic covers {} pixels",
         caustic.len()
     );
-    compare("floor caustic", &desc, &caustic, 10240, 0.3, |seed| {
+    // 20 480 path samples: at 10 240 the path tracer's own standard error (6 % of the value)
+    // alone used up the 30 % bound at 4.5 σ, so whether the check could pass hung on the draw.
+    compare("floor caustic", &desc, &caustic, 20480, 0.3, |seed| {
         let mut job = imphoton_job(2, 1, 24, seed, Mode::ThreeLevel);
         job.photons_per_phase = 1000;
         job

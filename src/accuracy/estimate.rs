@@ -180,57 +180,160 @@ fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
     neighbourhood_max(data, index, |j| relative_noise(data, j, eps))
 }
 
-/// Reference values and relative noise of every pixel of a film, each computed once: the
-/// pooled noise of a pixel reads nine neighbours' relative noise, each of which reads nine
-/// means, so computing them on demand costs about ninety means per pixel. Same arithmetic,
-/// same order, so the same values as [`reference_value`] and [`pooled_relative_noise`].
-/// `f(i)` for every pixel `i < pixels`, in order, computed in contiguous bands on up to all
-/// available cores (the final figures of a 4K render are several passes over 8 M pixels).
-fn map_pixels<T: Send>(pixels: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let band = pixels.div_ceil(threads).max(1 << 16);
-    if band >= pixels {
-        return (0..pixels).map(f).collect();
+/// Rows a band of the full-image error pass covers. Each band recomputes its halo (two rows
+/// each side: the pooled noise reads the neighbours' relative noise, which reads their
+/// neighbours' means), about 6 % extra at 64 rows, and keeps its scratch in cache: the
+/// image-sized fields it replaces cost 60 B per pixel (half a gigabyte at 4K) and most of the
+/// 1.8 s a 4K render's end took to estimate its error.
+const BAND_ROWS: usize = 64;
+
+/// Image-wide sums of the error terms over every pixel, from bands of `band_rows` rows spread
+/// over the cores; with `layer`, each pixel's estimated relative error is written there too.
+/// Per pixel the arithmetic is that of [`reference_value`], [`pooled_relative_noise`] and
+/// [`pixel_error_terms`]; only the order in which the sums are added differs.
+struct ImageSums {
+    mean_all: f64,
+    min_count: f64,
+    noise: f64,
+    bias: f64,
+}
+
+fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>) -> ImageSums {
+    let (w, h) = (data.width as usize, data.height as usize);
+    let band_rows = band_rows.max(1);
+    let bands = h.div_ceil(band_rows);
+    let rows_of = |band: usize| band * band_rows..((band + 1) * band_rows).min(h);
+    // First pass: the image mean (which sets ε) and the fewest estimates.
+    let firsts = over_bands(bands, |band| {
+        let (mut sum, mut fewest) = (0.0f64, f64::INFINITY);
+        for i in rows_of(band).start * w..rows_of(band).end * w {
+            let m = data.mean(i);
+            sum += (m[0] + m[1] + m[2]) as f64;
+            fewest = fewest.min(data.count(i));
+        }
+        (sum, fewest)
+    });
+    let mean_all = firsts.iter().map(|f| f.0).sum::<f64>() / (3 * w * h) as f64;
+    let min_count = firsts.iter().map(|f| f.1).fold(f64::INFINITY, f64::min);
+    let eps = relative_epsilon(mean_all);
+
+    let band_sums = |band: usize, mut out: Option<&mut [f32]>| {
+        let rows = rows_of(band);
+        let grown = |by: usize| rows.start.saturating_sub(by)..(rows.end + by).min(h);
+        let (mean_rows, field_rows) = (grown(2), grown(1));
+        let means: Vec<[f32; 3]> = (mean_rows.start * w..mean_rows.end * w)
+            .map(|i| data.mean(i))
+            .collect();
+        let mean_at = |j: usize| means[j - mean_rows.start * w];
+        // Per pixel of the field rows: reference value, relative noise, squared bias.
+        let field: Vec<([f32; 3], [f64; 3], [f64; 3])> = (field_rows.start * w..field_rows.end * w)
+            .map(|i| {
+                let m = neighbourhood_min(data, i, mean_at);
+                let (noise, bias) = pixel_error_terms(data, i);
+                let relative = [0, 1, 2].map(|c| noise[c] / ((m[c] as f64).powi(2) + eps));
+                (m, relative, bias)
+            })
+            .collect();
+        let field_at = |j: usize| &field[j - field_rows.start * w];
+        let (mut noise_sum, mut bias_sum) = (0.0f64, 0.0f64);
+        for i in rows.start * w..rows.end * w {
+            let noise = neighbourhood_max(data, i, |j| field_at(j).1);
+            let (m, _, bias) = *field_at(i);
+            let mut pixel = 0.0f64;
+            for c in 0..3 {
+                let denom = (m[c] as f64).powi(2) + eps;
+                noise_sum += noise[c];
+                // The image's sum keeps negative squared-bias terms (their noise cancels);
+                // one pixel's error cannot be below its noise.
+                bias_sum += bias[c] / denom;
+                pixel += noise[c] + bias[c].max(0.0) / denom;
+            }
+            if let Some(out) = out.as_deref_mut() {
+                out[i - rows.start * w] = (pixel / 3.0).sqrt() as f32;
+            }
+        }
+        (noise_sum, bias_sum)
+    };
+    let sums = match layer {
+        Some(layer) => {
+            let mut pieces: Vec<&mut [f32]> = layer.chunks_mut(band_rows * w).collect();
+            over_band_slices(&mut pieces, |band, piece| band_sums(band, Some(piece)))
+        }
+        None => over_bands(bands, |band| band_sums(band, None)),
+    };
+    ImageSums {
+        mean_all,
+        min_count,
+        noise: sums.iter().map(|s| s.0).sum(),
+        bias: sums.iter().map(|s| s.1).sum(),
+    }
+}
+
+impl ImageSums {
+    fn estimate(&self, pixels: usize) -> ErrorEstimate {
+        let n = (3 * pixels) as f64;
+        let bias = self.bias.max(0.0);
+        ErrorEstimate {
+            relative: ((self.noise + bias) / n).sqrt(),
+            relative_noise: (self.noise / n).sqrt(),
+            relative_bias: (bias / n).sqrt(),
+            min_count: self.min_count,
+            black: self.mean_all == 0.0,
+        }
+    }
+}
+
+/// Cores a pass over the image uses.
+fn pass_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// `f(band)` for every band, in order, the bands split into contiguous runs over the cores.
+fn over_bands<T: Send>(bands: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let run = bands.div_ceil(pass_threads()).max(1);
+    if run >= bands {
+        return (0..bands).map(f).collect();
     }
     let f = &f;
     std::thread::scope(|scope| {
-        let parts: Vec<_> = (0..pixels)
-            .step_by(band)
-            .map(|lo| scope.spawn(move || (lo..(lo + band).min(pixels)).map(f).collect::<Vec<T>>()))
+        let parts: Vec<_> = (0..bands)
+            .step_by(run)
+            .map(|lo| scope.spawn(move || (lo..(lo + run).min(bands)).map(f).collect::<Vec<T>>()))
             .collect();
         parts
             .into_iter()
-            .flat_map(|p| p.join().expect("a pixel band panicked"))
+            .flat_map(|p| p.join().expect("an image band panicked"))
             .collect()
     })
 }
 
-struct NoiseField {
-    reference: Vec<[f32; 3]>,
-    relative: Vec<[f64; 3]>,
-}
-
-impl NoiseField {
-    fn new(data: &FilmData, eps: f64) -> Self {
-        let pixels = data.pixel_count();
-        let means: Vec<[f32; 3]> = map_pixels(pixels, |i| data.mean(i));
-        let reference: Vec<[f32; 3]> =
-            map_pixels(pixels, |i| neighbourhood_min(data, i, |j| means[j]));
-        let relative = map_pixels(pixels, |i| {
-            let (noise, _) = pixel_error_terms(data, i);
-            let m = reference[i];
-            [0, 1, 2].map(|c| noise[c] / ((m[c] as f64).powi(2) + eps))
-        });
-        Self {
-            reference,
-            relative,
-        }
-    }
-
-    /// [`pooled_relative_noise`] of pixel `index` of the film the field was made from.
-    fn pooled(&self, data: &FilmData, index: usize) -> [f64; 3] {
-        neighbourhood_max(data, index, |j| self.relative[j])
-    }
+/// [`over_bands`] where band `k` also writes `pieces[k]`.
+fn over_band_slices<T: Send>(
+    pieces: &mut [&mut [f32]],
+    f: impl Fn(usize, &mut [f32]) -> T + Sync,
+) -> Vec<T> {
+    let bands = pieces.len();
+    let run = bands.div_ceil(pass_threads()).max(1);
+    let f = &f;
+    std::thread::scope(|scope| {
+        let parts: Vec<_> = pieces
+            .chunks_mut(run)
+            .enumerate()
+            .map(|(k, chunk)| {
+                scope.spawn(move || {
+                    chunk
+                        .iter_mut()
+                        .enumerate()
+                        .map(|(j, piece)| f(k * run + j, piece))
+                        .collect::<Vec<T>>()
+                })
+            })
+            .collect();
+        parts
+            .into_iter()
+            .flat_map(|p| p.join().expect("an image band panicked"))
+            .collect()
+    })
 }
 
 /// Calls `f` with the index of every pixel of the 3×3 neighbourhood of (x, y) inside the
@@ -268,41 +371,33 @@ fn estimate_error_strided(data: &FilmData, stride: usize, precompute: bool) -> E
     if pixels == 0 {
         return ErrorEstimate::default();
     }
-    let mut mean_all = 0.0f64;
-    let mut min_count = f64::INFINITY;
+    if stride == 1 && precompute {
+        return image_error_sums(data, BAND_ROWS, None).estimate(all);
+    }
+    let mut sums = ImageSums {
+        mean_all: 0.0,
+        min_count: f64::INFINITY,
+        noise: 0.0,
+        bias: 0.0,
+    };
     for i in (0..all).step_by(stride) {
         let m = data.mean(i);
-        mean_all += (m[0] + m[1] + m[2]) as f64;
-        min_count = min_count.min(data.count(i));
+        sums.mean_all += (m[0] + m[1] + m[2]) as f64;
+        sums.min_count = sums.min_count.min(data.count(i));
     }
-    mean_all /= (3 * pixels) as f64;
-    let eps = relative_epsilon(mean_all);
-    let field = precompute.then(|| NoiseField::new(data, eps));
-    let (mut noise_sum, mut bias_sum) = (0.0f64, 0.0f64);
+    sums.mean_all /= (3 * pixels) as f64;
+    let eps = relative_epsilon(sums.mean_all);
     for i in (0..all).step_by(stride) {
         let (_, bias) = pixel_error_terms(data, i);
-        let (noise, m) = match &field {
-            Some(f) => (f.pooled(data, i), f.reference[i]),
-            None => (
-                pooled_relative_noise(data, i, eps),
-                reference_value(data, i),
-            ),
-        };
+        let noise = pooled_relative_noise(data, i, eps);
+        let m = reference_value(data, i);
         for c in 0..3 {
             let denom = (m[c] as f64).powi(2) + eps;
-            noise_sum += noise[c];
-            bias_sum += bias[c] / denom;
+            sums.noise += noise[c];
+            sums.bias += bias[c] / denom;
         }
     }
-    let n = (3 * pixels) as f64;
-    let bias_sum = bias_sum.max(0.0);
-    ErrorEstimate {
-        relative: ((noise_sum + bias_sum) / n).sqrt(),
-        relative_noise: (noise_sum / n).sqrt(),
-        relative_bias: (bias_sum / n).sqrt(),
-        min_count,
-        black: mean_all == 0.0,
-    }
+    sums.estimate(pixels)
 }
 
 /// Per-pixel estimated relative error (RMS over the three channels), for an EXR layer.
@@ -317,46 +412,9 @@ pub fn estimate_error_with_layer(data: &FilmData) -> (ErrorEstimate, Vec<f32>) {
     if pixels == 0 {
         return (ErrorEstimate::default(), Vec::new());
     }
-    let mut mean_all = 0.0f64;
-    let mut min_count = f64::INFINITY;
-    for i in 0..pixels {
-        let m = data.mean(i);
-        mean_all += (m[0] + m[1] + m[2]) as f64;
-        min_count = min_count.min(data.count(i));
-    }
-    mean_all /= (3 * pixels) as f64;
-    let eps = relative_epsilon(mean_all);
-    let field = NoiseField::new(data, eps);
-    // Per pixel: (noise, unclamped bias) summed over channels, and the pixel's layer value.
-    let terms = map_pixels(pixels, |i| {
-        let (_, bias) = pixel_error_terms(data, i);
-        let noise = field.pooled(data, i);
-        let m = field.reference[i];
-        let (mut noise_sum, mut bias_sum, mut pixel) = (0.0f64, 0.0f64, 0.0f64);
-        for c in 0..3 {
-            let denom = (m[c] as f64).powi(2) + eps;
-            noise_sum += noise[c];
-            // The image's sum keeps negative squared-bias terms (their noise cancels);
-            // one pixel's error cannot be below its noise.
-            bias_sum += bias[c] / denom;
-            pixel += noise[c] + bias[c].max(0.0) / denom;
-        }
-        (noise_sum, bias_sum, (pixel / 3.0).sqrt() as f32)
-    });
-    let (noise_sum, bias_sum) = terms
-        .iter()
-        .fold((0.0f64, 0.0f64), |(n, b), t| (n + t.0, b + t.1));
-    let layer = terms.into_iter().map(|t| t.2).collect();
-    let n = (3 * pixels) as f64;
-    let bias_sum = bias_sum.max(0.0);
-    let estimate = ErrorEstimate {
-        relative: ((noise_sum + bias_sum) / n).sqrt(),
-        relative_noise: (noise_sum / n).sqrt(),
-        relative_bias: (bias_sum / n).sqrt(),
-        min_count,
-        black: mean_all == 0.0,
-    };
-    (estimate, layer)
+    let mut layer = vec![0.0f32; pixels];
+    let sums = image_error_sums(data, BAND_ROWS, Some(&mut layer));
+    (sums.estimate(pixels), layer)
 }
 
 #[cfg(test)]
@@ -433,24 +491,41 @@ mod tests {
     }
 
     #[test]
-    fn precomputed_noise_field_equals_the_on_demand_computation() {
-        let film = random_film(37, 23, 5, true);
-        let eps = 1e-4;
-        let field = NoiseField::new(&film, eps);
-        for i in 0..film.pixel_count() {
-            assert_eq!(field.reference[i], reference_value(&film, i), "pixel {i}");
-            let (fast, slow) = (field.pooled(&film, i), pooled_relative_noise(&film, i, eps));
-            for c in 0..3 {
-                assert!(
-                    fast[c] == slow[c] || (fast[c].is_nan() && slow[c].is_nan()),
-                    "pixel {i}: {fast:?} vs {slow:?}"
-                );
-            }
-        }
-        for film in [film, random_film(41, 19, 6, false)] {
-            let fast = estimate_error_strided(&film, 1, true);
+    fn banded_error_pass_equals_the_pixel_by_pixel_computation() {
+        // Bands of 1, 2 and 3 rows make every pixel's halo cross a band edge.
+        for (width, height, seed, sparse) in
+            [(37, 23, 5, true), (41, 19, 6, false), (5, 130, 7, true)]
+        {
+            let film = random_film(width, height, seed, sparse);
+            let pixels = film.pixel_count();
             let slow = estimate_error_strided(&film, 1, false);
-            assert_eq!(fast, slow);
+            let mut layers = Vec::new();
+            for band_rows in [1, 2, 3, 64] {
+                let mut layer = vec![0.0f32; pixels];
+                let banded = image_error_sums(&film, band_rows, Some(&mut layer)).estimate(pixels);
+                let alone = image_error_sums(&film, band_rows, None).estimate(pixels);
+                assert_eq!(banded, alone, "{band_rows} rows");
+                // The same sums, added in another order.
+                let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-12 * b.abs();
+                assert!(
+                    close(banded.relative, slow.relative)
+                        && close(banded.relative_noise, slow.relative_noise)
+                        && close(banded.relative_bias, slow.relative_bias)
+                        && banded.min_count == slow.min_count
+                        && banded.black == slow.black,
+                    "{band_rows} rows: {banded:?} vs {slow:?}"
+                );
+                layers.push(layer);
+            }
+            // Per pixel the arithmetic does not depend on the bands: bit for bit the same.
+            for layer in &layers[1..] {
+                for (i, (a, b)) in layer.iter().zip(&layers[0]).enumerate() {
+                    assert!(
+                        a == b || (a.is_nan() && b.is_nan()),
+                        "pixel {i}: {a} vs {b}"
+                    );
+                }
+            }
         }
         let dense = estimate_error_strided(&random_film(41, 19, 6, false), 1, true);
         assert!(

@@ -503,7 +503,11 @@ fn drive(
                 let (m, _errors) = merger.merge(width, height, &views);
                 tracker.merges += 1;
                 tracker.merge_seconds += t.elapsed().as_secs_f64();
-                tracker.record(m, total_seconds(req, start));
+                // The last merge is recorded with the final estimate over every pixel.
+                if !finished {
+                    let error = estimate_error_sampled(&m.film, ESTIMATE_PIXELS);
+                    tracker.record(m, total_seconds(req, start), error);
+                }
             }
             let status = status_of(&slots, merger.latest(), &tracker, start, stop_sent);
             progress(&status);
@@ -561,6 +565,7 @@ fn drive(
         .is_some_and(|d| !save_checkpoint(req, d, &merged, &tracker, start));
     // The final figures over every pixel, not a sample, with the EXR's error layer.
     let (final_error, error_layer) = estimate_error_with_layer(&merged.film);
+    tracker.record(&merged, total_seconds(req, start), final_error);
     let written = write_result_with_layer(
         &req.out,
         &merged.film,
@@ -569,6 +574,7 @@ fn drive(
         req.preview,
     )
     .map_err(CoordinatorError::Output)?;
+    wait_for_children(&mut slots, Duration::from_secs(10));
     let mut status = status_of(&slots, Some(&merged), &tracker, start, stop_sent);
     status.error = final_error;
     status.error_bound = error_bound(&status.error, tracker.confidence());
@@ -579,6 +585,44 @@ fn drive(
         lost,
         checkpoint_failed,
     })
+}
+
+/// Waits up to `limit` for spawned workers that reported their final snapshot to exit (then
+/// ends them), so that none outlives the render and their last lines come before its summary.
+/// Their work is in the image whatever their exit status; a failure is only reported.
+fn wait_for_children(slots: &mut [Slot], limit: Duration) {
+    let deadline = Instant::now() + limit;
+    for slot in slots.iter_mut() {
+        let Some(child) = slot.child.as_mut() else {
+            continue;
+        };
+        let status = loop {
+            match child.try_wait() {
+                Ok(Some(status)) => break Some(status),
+                Ok(None) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(5))
+                }
+                Ok(None) => {
+                    let _ = child.kill();
+                    break child.wait().ok();
+                }
+                Err(_) => break None,
+            }
+        };
+        if let Some(status) = status.filter(|s| !s.success())
+            && slot.status == NodeStatus::Done
+        {
+            eprintln!(
+                "imphoton: warning: node {} {} after its final snapshot (its work is in the image)",
+                slot.node,
+                match status.code() {
+                    Some(code) => format!("exited with status {code}"),
+                    None => "was ended by a signal".to_string(),
+                }
+            );
+        }
+        slot.child = None;
+    }
 }
 
 /// Collects exit statuses; returns the (node, generation) of workers to restart.
@@ -610,6 +654,10 @@ fn reap(
                         None => "killed by a signal".to_string(),
                     })
                 }),
+                // Its final snapshot is published: the merge need not wait while the process
+                // unmaps its film and exits (at 4K a few hundred ms); it is reaped after the
+                // write ([`wait_for_children`]).
+                Ok(None) if state_done => Some(None),
                 _ => None,
             },
             // Launcher-started: judge by the segment (pid gone or state Done).
@@ -747,11 +795,12 @@ impl Tracker {
         self.target.map(|t| t.error)
     }
 
-    fn record(&mut self, merged: &Merged, seconds: f64) {
+    /// Takes `error`, the estimate of `merged`, as the latest (and logs it).
+    fn record(&mut self, merged: &Merged, seconds: f64, error: ErrorEstimate) {
         if !merged.has_this_run() {
             return;
         }
-        self.error = estimate_error_sampled(&merged.film, ESTIMATE_PIXELS);
+        self.error = error;
         self.bound = error_bound(&self.error, self.confidence());
         self.fit.push(seconds, self.bound);
         self.true_error = self.reference.as_ref().and_then(|r| {

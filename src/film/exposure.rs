@@ -131,17 +131,124 @@ pub fn srgb8(v: f64) -> u8 {
 /// The preview's pixels: `image` × the exposure's factor, as 8-bit sRGB, row-major RGB.
 pub fn exposed_srgb8(image: &RgbImage, exposure: &ChosenExposure) -> Vec<u8> {
     let m = exposure.multiplier();
-    image
-        .pixels
-        .iter()
-        .flat_map(|p| p.map(|c| srgb8(c as f64 * m)))
-        .collect()
+    let table = Srgb8Table::get();
+    let mut bytes = Vec::with_capacity(3 * image.pixels.len());
+    for p in &image.pixels {
+        bytes.extend(p.map(|c| table.encode(c as f64 * m)));
+    }
+    bytes
+}
+
+/// [`srgb8`] without a `powf` per value (at 4K the preview's 25 M `powf` were half a second
+/// of a render's end): `thresholds[k − 1]` is the smallest value that `srgb8` maps to `k` or
+/// more, and `bucket_codes` the code at the start of each bucket of values sharing an f64
+/// exponent and their top [`BUCKET_MANTISSA_BITS`] mantissa bits. A bucket is narrower than
+/// the gap between two thresholds (checked when the table is built), so a value's code is
+/// its bucket's, plus one if it is at or past the next threshold: exactly `srgb8`'s.
+struct Srgb8Table {
+    thresholds: [f64; 255],
+    bucket_codes: Vec<u8>,
+}
+
+const BUCKET_MANTISSA_BITS: u32 = 7;
+/// Values below this are below the first threshold (≈ 1.5e-4) and encode to 0.
+const LOWEST_BUCKET: f64 = 1.0 / 16384.0;
+
+impl Srgb8Table {
+    fn get() -> &'static Self {
+        static TABLE: std::sync::OnceLock<Srgb8Table> = std::sync::OnceLock::new();
+        TABLE.get_or_init(Self::build)
+    }
+
+    fn build() -> Self {
+        let thresholds: [f64; 255] = std::array::from_fn(|i| {
+            let k = i as u8 + 1;
+            // Bisection over the bit patterns of [0, 1], where they order as the values do.
+            let (mut lo, mut hi) = (0u64, 1.0f64.to_bits());
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if srgb8(f64::from_bits(mid)) >= k {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            f64::from_bits(lo)
+        });
+        assert!(
+            thresholds[0] >= LOWEST_BUCKET,
+            "the first threshold is below the table"
+        );
+        let buckets = Self::bucket_of(1.0);
+        let bucket_codes = (0..buckets)
+            .map(|b| {
+                let start = f64::from_bits(LOWEST_BUCKET.to_bits() + ((b as u64) << Self::SHIFT));
+                let end = f64::from_bits(LOWEST_BUCKET.to_bits() + ((b as u64 + 1) << Self::SHIFT));
+                let code = thresholds.partition_point(|&t| t <= start);
+                let inside = thresholds.iter().filter(|&&t| t > start && t < end).count();
+                assert!(inside <= 1, "bucket {b} holds {inside} thresholds");
+                code as u8
+            })
+            .collect();
+        Self {
+            thresholds,
+            bucket_codes,
+        }
+    }
+
+    const SHIFT: u32 = 52 - BUCKET_MANTISSA_BITS;
+
+    /// The bucket of `v` in [`LOWEST_BUCKET`, 1].
+    #[inline]
+    fn bucket_of(v: f64) -> usize {
+        ((v.to_bits() - LOWEST_BUCKET.to_bits()) >> Self::SHIFT) as usize
+    }
+
+    #[inline]
+    fn encode(&self, v: f64) -> u8 {
+        if !(v >= self.thresholds[0]) || !v.is_finite() {
+            // Below the first threshold, negative, NaN or ±∞.
+            return 0;
+        }
+        if v >= 1.0 {
+            return 255;
+        }
+        let code = self.bucket_codes[Self::bucket_of(v)];
+        code + u8::from(code < 255 && v >= self.thresholds[code as usize])
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::util::Rng;
+
+    #[test]
+    fn table_encoding_gives_the_same_bytes_as_the_formula() {
+        let table = Srgb8Table::build();
+        let mut rng = Rng::keyed(&[23]);
+        let mut values: Vec<f64> = vec![
+            0.0,
+            -0.0,
+            -1.0,
+            1.0,
+            2.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for &t in &table.thresholds {
+            let bits = t.to_bits();
+            values.extend([t, f64::from_bits(bits - 1), f64::from_bits(bits + 1)]);
+        }
+        for _ in 0..200_000 {
+            let u = rng.next_f32() as f64;
+            values.extend([u, u * u * u * u, 1e-6 * u]);
+        }
+        for v in values {
+            assert_eq!(table.encode(v), srgb8(v), "{v:e}");
+        }
+    }
 
     /// A dim, high-dynamic-range image: a floor near 1e-3, a few LEDs 10⁴ times brighter,
     /// some black pixels.

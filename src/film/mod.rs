@@ -249,16 +249,32 @@ impl Film {
     /// `emit`, so a shared-memory snapshot needs no image-sized staging buffer. `band` is
     /// scratch space reused between calls.
     pub fn snapshot_f32_bands(&self, band: &mut Vec<f32>, mut emit: impl FnMut(&[f32])) {
-        let tiles_y = self.height.div_ceil(TILE);
-        for ty in 0..tiles_y {
-            let y0 = ty * TILE;
-            let rows = TILE.min(self.height - y0);
-            band.clear();
-            band.resize((rows * self.width) as usize * VALUES_PER_PIXEL, 0.0);
-            for tx in 0..self.tiles_x {
-                self.copy_tile((ty * self.tiles_x + tx) as usize, band, y0, |v| v as f32);
-            }
+        for ty in 0..self.tile_rows() {
+            self.snapshot_f32_tile_row(ty, band);
             emit(band);
+        }
+    }
+
+    /// Rows of tiles: the bands of [`Self::snapshot_f32_bands`].
+    pub fn tile_rows(&self) -> u32 {
+        self.height.div_ceil(TILE)
+    }
+
+    /// Values in band `ty` of [`Self::snapshot_f32_bands`].
+    pub fn tile_row_len(&self, ty: u32) -> usize {
+        let rows = TILE.min(self.height - ty * TILE);
+        (rows * self.width) as usize * VALUES_PER_PIXEL
+    }
+
+    /// Band `ty` of [`Self::snapshot_f32_bands`] alone, into `band` (resized to fit): bands
+    /// can be copied on several threads at once.
+    pub fn snapshot_f32_tile_row(&self, ty: u32, band: &mut Vec<f32>) {
+        band.clear();
+        band.resize(self.tile_row_len(ty), 0.0);
+        for tx in 0..self.tiles_x {
+            self.copy_tile((ty * self.tiles_x + tx) as usize, band, ty * TILE, |v| {
+                v as f32
+            });
         }
     }
 

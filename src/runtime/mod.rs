@@ -19,15 +19,39 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How the outside asks a render to end: `stop` finishes the current interval (or tile pass)
 /// and keeps it; `abort` ends within one work unit and drops an unfinished phase.
-#[derive(Debug, Default)]
+#[derive(Default)]
 pub struct RenderControl {
     pub stop: AtomicBool,
     pub abort: AtomicBool,
+    /// A stop asked from outside the process (a worker's control segment), read by every
+    /// [`Self::stop_requested`]: render threads then see it at their next batch or tile, not
+    /// at the monitor's next 200 ms report.
+    pub external_stop: Option<Box<dyn Fn() -> bool + Send + Sync>>,
+}
+
+impl std::fmt::Debug for RenderControl {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RenderControl")
+            .field("stop", &self.stop)
+            .field("abort", &self.abort)
+            .field("external_stop", &self.external_stop.is_some())
+            .finish()
+    }
 }
 
 impl RenderControl {
+    /// A control that also stops when `external` says so.
+    pub fn with_external_stop(external: impl Fn() -> bool + Send + Sync + 'static) -> Self {
+        Self {
+            external_stop: Some(Box::new(external)),
+            ..Self::default()
+        }
+    }
+
     pub fn stop_requested(&self) -> bool {
-        self.stop.load(Ordering::Relaxed) || self.abort_requested()
+        self.stop.load(Ordering::Relaxed)
+            || self.abort_requested()
+            || self.external_stop.as_ref().is_some_and(|f| f())
     }
 
     pub fn abort_requested(&self) -> bool {

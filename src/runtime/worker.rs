@@ -137,7 +137,7 @@ pub fn run_worker(opts: &WorkerOptions) -> Result<WorkerReport, WorkerError> {
         }
         None => super::Affinity::current().cpus().to_vec(),
     };
-    let control_view = attach_control(opts)?;
+    let control_view = std::sync::Arc::new(attach_control(opts)?);
     let job = JobDescription::decode(control_view.job()).map_err(WorkerError::Job)?;
     let desc = job.load_scene().map_err(WorkerError::Job)?;
     let [w, h] = desc.camera.resolution;
@@ -176,7 +176,10 @@ pub fn run_worker(opts: &WorkerOptions) -> Result<WorkerReport, WorkerError> {
         }
     };
     let film = Film::new(w, h);
-    let control = RenderControl::default();
+    let control = {
+        let view = control_view.clone();
+        RenderControl::with_external_stop(move || view.stop_requested())
+    };
     let started = Instant::now();
     let started_ns = monotonic_ns();
     segment.set_state(NodeState::Rendering);
@@ -240,12 +243,26 @@ pub fn run_worker(opts: &WorkerOptions) -> Result<WorkerReport, WorkerError> {
             };
             meta.set_radius(radius);
             let publish_start = Instant::now();
-            if segment
-                .publish_with(&meta, |writer| {
+            // The final snapshot is copied on every core (the render threads are done): at
+            // 4K one thread took a third of a second of the render's end.
+            let copy_threads = if force { threads } else { 1 };
+            let published = if copy_threads > 1 {
+                let lens: Vec<usize> = (0..film.tile_rows())
+                    .map(|ty| film.tile_row_len(ty))
+                    .collect();
+                segment.publish_with(&meta, |writer| {
+                    writer.push_bands(&lens, copy_threads, |ty, band_writer| {
+                        let mut band = Vec::new();
+                        film.snapshot_f32_tile_row(ty as u32, &mut band);
+                        band_writer.push(&band);
+                    })
+                })
+            } else {
+                segment.publish_with(&meta, |writer| {
                     film.snapshot_f32_bands(&mut band, |b| writer.push(b))
                 })
-                .is_ok()
-            {
+            };
+            if published.is_ok() {
                 snapshots += 1;
             }
             interval = requested_interval.max(publish_start.elapsed() * 100);

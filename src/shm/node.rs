@@ -490,6 +490,48 @@ impl SnapshotWriter<'_> {
     pub fn remaining(&self) -> usize {
         self.words.len().saturating_sub(self.offered)
     }
+
+    /// Pushes consecutive bands of `lens[k]` values, band `k` by `fill(k, writer)`, on up to
+    /// `threads` threads (each takes a contiguous run of bands). A band that pushes other than
+    /// its length spoils the whole snapshot, as a short or long push would.
+    pub fn push_bands(
+        &mut self,
+        lens: &[usize],
+        threads: usize,
+        fill: impl Fn(usize, &mut SnapshotWriter<'_>) + Sync,
+    ) {
+        let mut rest = &self.words[self.offered.min(self.words.len())..];
+        let mut bands = Vec::with_capacity(lens.len());
+        for &len in lens {
+            let (band, after) = rest.split_at(len.min(rest.len()));
+            bands.push(SnapshotWriter {
+                words: band,
+                offered: 0,
+            });
+            rest = after;
+        }
+        let run = lens.len().div_ceil(threads.max(1)).max(1);
+        let fill = &fill;
+        std::thread::scope(|scope| {
+            for (first, chunk) in bands.chunks_mut(run).enumerate() {
+                scope.spawn(move || {
+                    for (j, band) in chunk.iter_mut().enumerate() {
+                        fill(first * run + j, band);
+                    }
+                });
+            }
+        });
+        let exact = bands
+            .iter()
+            .zip(lens)
+            .all(|(band, &len)| band.offered == len && band.words.len() == len);
+        let pushed: usize = lens.iter().sum();
+        self.offered = if exact {
+            self.offered.saturating_add(pushed)
+        } else {
+            usize::MAX
+        };
+    }
 }
 
 /// Every header field, copied out of a node segment as it was at one moment (each word read
@@ -1035,6 +1077,43 @@ mod tests {
         let mut out = Vec::new();
         view.read_snapshot(&mut out).unwrap();
         assert_eq!(out, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    }
+
+    #[test]
+    fn bands_pushed_on_several_threads_land_in_order_and_a_short_band_spoils_the_snapshot() {
+        let guard = RunGuard::new();
+        let writer = NodeSegment::create(guard.run, 0, layout(5, 3, 1)).unwrap();
+        let view = NodeView::attach(guard.run, 0).unwrap();
+        let lens = [4, 1, 6, 4];
+        let starts = [0, 4, 5, 11];
+        for threads in [1, 2, 3, 8] {
+            writer
+                .publish_with(&meta(threads as u64), |w| {
+                    w.push(&[-1.0, 1.0, 2.0, 3.0]);
+                    w.push_bands(&lens[1..], threads, |k, band| {
+                        let start = starts[k + 1];
+                        band.extend((start..start + lens[k + 1]).map(|v| v as f32));
+                    });
+                })
+                .unwrap();
+            let mut out = Vec::new();
+            view.read_snapshot(&mut out).unwrap();
+            let mut expected: Vec<f32> = (0..15).map(|v| v as f32).collect();
+            expected[0] = -1.0;
+            assert_eq!(out, expected, "{threads} threads");
+        }
+        let short = writer.publish_with(&meta(9), |w| {
+            w.push_bands(&lens, 2, |k, band| {
+                let n = if k == 2 { lens[k] - 1 } else { lens[k] };
+                band.extend((0..n).map(|v| v as f32));
+            });
+        });
+        assert!(
+            matches!(short, Err(PublishError::LengthMismatch { .. })),
+            "{short:?}"
+        );
+        let mut out = Vec::new();
+        assert_eq!(view.read_snapshot(&mut out).unwrap().phases, 8);
     }
 
     #[test]

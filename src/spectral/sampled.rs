@@ -137,8 +137,7 @@ impl Wavelengths {
             if up >= 1.0 {
                 up -= 1.0;
             }
-            lambda[i] = sample_visible_wavelength(up);
-            pdf[i] = visible_wavelength_pdf(lambda[i]);
+            (lambda[i], pdf[i]) = sample_visible_wavelength_with_pdf(up);
         }
         Self { lambda, pdf }
     }
@@ -170,12 +169,25 @@ impl Wavelengths {
     }
 }
 
-/// Inverse CDF of the visible-importance density.
+/// The inverse CDF of the visible-importance density and the density at the point it gives, without a `cosh`: the density's
+/// argument 0.0072·(λ − 538) is −atanh(x) of the inverse CDF's x, and cosh²(atanh x) = 1/(1 − x²).
+/// Wavelength sampling was about 5 % of a path tracer's sample (`perf`, Cornell box) with a
+/// `log1p` and a `cosh` per wavelength; this takes one `ln`.
 #[inline]
-pub fn sample_visible_wavelength(u: f32) -> f32 {
-    let l = 538.0 - 138.888_89 * (0.856_910_6 - 1.827_502 * u).atanh();
-    l.clamp(LAMBDA_MIN, LAMBDA_MAX)
+pub fn sample_visible_wavelength_with_pdf(u: f32) -> (f32, f32) {
+    let x = 0.856_910_6 - 1.827_502 * u;
+    let atanh = 0.5 * ((1.0 + x) / (1.0 - x)).ln();
+    let l = 538.0 - 138.888_89 * atanh;
+    if (LAMBDA_MIN..=LAMBDA_MAX).contains(&l) {
+        (l, VISIBLE_PDF_PEAK * (1.0 - x * x))
+    } else {
+        let l = l.clamp(LAMBDA_MIN, LAMBDA_MAX);
+        (l, visible_wavelength_pdf(l))
+    }
 }
+
+/// The visible-importance density at 538 nm, its peak.
+const VISIBLE_PDF_PEAK: f32 = 0.003_939_804;
 
 /// The visible-importance density on 360–830 nm (integrates to 1 there).
 #[inline]
@@ -184,7 +196,7 @@ pub fn visible_wavelength_pdf(lambda: f32) -> f32 {
         return 0.0;
     }
     let c = (0.0072 * (lambda - 538.0)).cosh();
-    0.003_939_804 / (c * c)
+    VISIBLE_PDF_PEAK / (c * c)
 }
 
 #[cfg(test)]
@@ -210,7 +222,7 @@ mod tests {
         let mut bins = [0u32; 47];
         for k in 0..n {
             let u = (k as f32 + 0.5) / n as f32;
-            let l = sample_visible_wavelength(u);
+            let l = sample_visible_wavelength_with_pdf(u).0;
             bins[(((l - LAMBDA_MIN) / 10.0) as usize).min(46)] += 1;
         }
         for (b, &count) in bins.iter().enumerate() {
@@ -224,6 +236,21 @@ mod tests {
                 (count as f64 - expected).abs() < 0.01 * expected + 3.0,
                 "bin {b}: {count} vs {expected}"
             );
+        }
+    }
+
+    #[test]
+    fn sampled_wavelengths_carry_the_density_of_their_wavelength() {
+        for k in 0..10_000 {
+            let u = (k as f32 + 0.5) / 10_000.0;
+            let w = Wavelengths::sample_visible(u);
+            for (&l, &p) in w.lambda.iter().zip(&w.pdf) {
+                let expected = visible_wavelength_pdf(l);
+                assert!(
+                    (p - expected).abs() <= 1e-4 * expected,
+                    "u {u}: λ {l} carries {p}, its density is {expected}"
+                );
+            }
         }
     }
 
