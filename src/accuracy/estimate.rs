@@ -187,10 +187,8 @@ fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
 /// 1.8 s a 4K render's end took to estimate its error.
 const BAND_ROWS: usize = 64;
 
-/// Image-wide sums of the error terms over every pixel, from bands of `band_rows` rows spread
-/// over the cores; with `layer`, each pixel's estimated relative error is written there too.
-/// Per pixel the arithmetic is that of [`reference_value`], [`pooled_relative_noise`] and
-/// [`pixel_error_terms`]; only the order in which the sums are added differs.
+/// What an image's error estimate is made of: the mean over pixels and channels (which sets ε),
+/// the fewest estimates of a pixel, and the sums of squared relative noise and bias terms.
 struct ImageSums {
     mean_all: f64,
     min_count: f64,
@@ -198,6 +196,10 @@ struct ImageSums {
     bias: f64,
 }
 
+/// [`ImageSums`] over every pixel, from bands of `band_rows` rows spread over the cores; with
+/// `layer`, each pixel's estimated relative error is written there too. Per pixel the
+/// arithmetic is that of [`reference_value`], [`pooled_relative_noise`] and
+/// [`pixel_error_terms`]; only the order in which the sums are added differs.
 fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>) -> ImageSums {
     let (w, h) = (data.width as usize, data.height as usize);
     let band_rows = band_rows.max(1);
