@@ -259,7 +259,7 @@ fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>
     let sums = match layer {
         Some(layer) => {
             let mut pieces: Vec<&mut [f32]> = layer.chunks_mut(band_rows * w).collect();
-            over_band_slices(&mut pieces, |band, piece| band_sums(band, Some(piece)))
+            over_band_slices(&mut pieces, |band, piece| band_sums(band, Some(*piece)))
         }
         None => over_bands(bands, |band| band_sums(band, None)),
     };
@@ -292,30 +292,24 @@ fn pass_threads() -> usize {
 
 /// `f(band)` for every band, in order, the bands split into contiguous runs over the cores.
 fn over_bands<T: Send>(bands: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    let run = bands.div_ceil(pass_threads()).max(1);
-    if run >= bands {
-        return (0..bands).map(f).collect();
-    }
-    let f = &f;
-    std::thread::scope(|scope| {
-        let parts: Vec<_> = (0..bands)
-            .step_by(run)
-            .map(|lo| scope.spawn(move || (lo..(lo + run).min(bands)).map(f).collect::<Vec<T>>()))
-            .collect();
-        parts
-            .into_iter()
-            .flat_map(|p| p.join().expect("an image band panicked"))
-            .collect()
-    })
+    over_band_slices(&mut vec![(); bands], |band, ()| f(band))
 }
 
-/// [`over_bands`] where band `k` also writes `pieces[k]`.
-fn over_band_slices<T: Send>(
-    pieces: &mut [&mut [f32]],
-    f: impl Fn(usize, &mut [f32]) -> T + Sync,
+/// `f(k, &mut pieces[k])` for every band `k`, in order, the bands split into contiguous runs
+/// over the cores.
+fn over_band_slices<P: Send, T: Send>(
+    pieces: &mut [P],
+    f: impl Fn(usize, &mut P) -> T + Sync,
 ) -> Vec<T> {
     let bands = pieces.len();
     let run = bands.div_ceil(pass_threads()).max(1);
+    if run >= bands {
+        return pieces
+            .iter_mut()
+            .enumerate()
+            .map(|(k, p)| f(k, p))
+            .collect();
+    }
     let f = &f;
     std::thread::scope(|scope| {
         let parts: Vec<_> = pieces

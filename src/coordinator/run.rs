@@ -615,13 +615,18 @@ fn wait_for_children(slots: &mut [Slot], limit: Duration) {
             eprintln!(
                 "imphoton: warning: node {} {} after its final snapshot (its work is in the image)",
                 slot.node,
-                match status.code() {
-                    Some(code) => format!("exited with status {code}"),
-                    None => "was ended by a signal".to_string(),
-                }
+                describe_exit(status)
             );
         }
         slot.child = None;
+    }
+}
+
+/// How a worker that did not succeed ended, for messages.
+fn describe_exit(status: std::process::ExitStatus) -> String {
+    match status.code() {
+        Some(code) => format!("exited with status {code}"),
+        None => "killed by a signal".to_string(),
     }
 }
 
@@ -649,10 +654,7 @@ fn reap(
                 } else if status.success() {
                     Some("exited before rendering".to_string())
                 } else {
-                    Some(match status.code() {
-                        Some(code) => format!("exited with status {code}"),
-                        None => "killed by a signal".to_string(),
-                    })
+                    Some(describe_exit(status))
                 }),
                 // Its final snapshot is published: the merge need not wait while the process
                 // unmaps its film and exits (at 4K a few hundred ms); it is reaped after the

@@ -188,7 +188,9 @@ pub fn run_worker(opts: &WorkerOptions) -> Result<WorkerReport, WorkerError> {
     // stretching the interval to at least 100× the last publish's duration.
     let mut interval = Duration::from_millis(job.snapshot_interval_ms.max(10));
     let requested_interval = interval;
-    let mut band = Vec::new();
+    let band_lens: Vec<usize> = (0..film.tile_rows())
+        .map(|ty| film.tile_row_len(ty))
+        .collect();
     let mut snapshots = 0u64;
     let mut last_publish = Instant::now();
     let mut stopped_by = "its quota";
@@ -246,22 +248,12 @@ pub fn run_worker(opts: &WorkerOptions) -> Result<WorkerReport, WorkerError> {
             // The final snapshot is copied on every core (the render threads are done): at
             // 4K one thread took a third of a second of the render's end.
             let copy_threads = if force { threads } else { 1 };
-            let published = if copy_threads > 1 {
-                let lens: Vec<usize> = (0..film.tile_rows())
-                    .map(|ty| film.tile_row_len(ty))
-                    .collect();
-                segment.publish_with(&meta, |writer| {
-                    writer.push_bands(&lens, copy_threads, |ty, band_writer| {
-                        let mut band = Vec::new();
-                        film.snapshot_f32_tile_row(ty as u32, &mut band);
-                        band_writer.push(&band);
-                    })
+            let published = segment.publish_with(&meta, |writer| {
+                writer.push_bands(&band_lens, copy_threads, |ty, band_writer, band| {
+                    film.snapshot_f32_tile_row(ty as u32, band);
+                    band_writer.push(band);
                 })
-            } else {
-                segment.publish_with(&meta, |writer| {
-                    film.snapshot_f32_bands(&mut band, |b| writer.push(b))
-                })
-            };
+            });
             if published.is_ok() {
                 snapshots += 1;
             }

@@ -491,14 +491,15 @@ impl SnapshotWriter<'_> {
         self.words.len().saturating_sub(self.offered)
     }
 
-    /// Pushes consecutive bands of `lens[k]` values, band `k` by `fill(k, writer)`, on up to
-    /// `threads` threads (each takes a contiguous run of bands). A band that pushes other than
-    /// its length spoils the whole snapshot, as a short or long push would.
+    /// Pushes consecutive bands of `lens[k]` values, band `k` by `fill(k, writer, scratch)`,
+    /// on up to `threads` threads (each takes a contiguous run of bands and reuses one
+    /// `scratch` buffer for them). A band that pushes other than its length spoils the whole
+    /// snapshot, as a short or long push would.
     pub fn push_bands(
         &mut self,
         lens: &[usize],
         threads: usize,
-        fill: impl Fn(usize, &mut SnapshotWriter<'_>) + Sync,
+        fill: impl Fn(usize, &mut SnapshotWriter<'_>, &mut Vec<f32>) + Sync,
     ) {
         let mut rest = &self.words[self.offered.min(self.words.len())..];
         let mut bands = Vec::with_capacity(lens.len());
@@ -515,8 +516,9 @@ impl SnapshotWriter<'_> {
         std::thread::scope(|scope| {
             for (first, chunk) in bands.chunks_mut(run).enumerate() {
                 scope.spawn(move || {
+                    let mut scratch = Vec::new();
                     for (j, band) in chunk.iter_mut().enumerate() {
-                        fill(first * run + j, band);
+                        fill(first * run + j, band, &mut scratch);
                     }
                 });
             }
@@ -1090,7 +1092,7 @@ mod tests {
             writer
                 .publish_with(&meta(threads as u64), |w| {
                     w.push(&[-1.0, 1.0, 2.0, 3.0]);
-                    w.push_bands(&lens[1..], threads, |k, band| {
+                    w.push_bands(&lens[1..], threads, |k, band, _| {
                         let start = starts[k + 1];
                         band.extend((start..start + lens[k + 1]).map(|v| v as f32));
                     });
@@ -1103,7 +1105,7 @@ mod tests {
             assert_eq!(out, expected, "{threads} threads");
         }
         let short = writer.publish_with(&meta(9), |w| {
-            w.push_bands(&lens, 2, |k, band| {
+            w.push_bands(&lens, 2, |k, band, _| {
                 let n = if k == 2 { lens[k] - 1 } else { lens[k] };
                 band.extend((0..n).map(|v| v as f32));
             });

@@ -169,8 +169,9 @@ impl Wavelengths {
     }
 }
 
-/// The inverse CDF of the visible-importance density and the density at the point it gives, without a `cosh`: the density's
-/// argument 0.0072·(λ − 538) is −atanh(x) of the inverse CDF's x, and cosh²(atanh x) = 1/(1 − x²).
+/// The inverse CDF of the visible-importance density and the density at the point it gives,
+/// without a `cosh`: the density's argument 0.0072·(λ − 538) is −atanh(x) of the inverse CDF's
+/// x, and cosh²(atanh x) = 1/(1 − x²).
 /// Wavelength sampling was about 5 % of a path tracer's sample (`perf`, Cornell box) with a
 /// `log1p` and a `cosh` per wavelength; this takes one `ln`.
 #[inline]
