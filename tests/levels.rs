@@ -1,6 +1,7 @@
 //! Levels 1–2 and the single-level baseline compute the same estimator: one group, four
 //! groups with cross-map gathering, and the baseline converge to statistically identical
-//! images (same radius schedule, so the same bias; differences are noise only).
+//! images (same radius schedule, so the same bias; differences are noise only). Batches
+//! sized by the pixels that see a surface do too, with light paths for those pixels only.
 
 mod common;
 
@@ -89,4 +90,46 @@ fn one_group_renders_are_reproducible_from_their_seed() {
             );
         }
     }
+}
+
+#[test]
+fn light_paths_follow_the_pixels_that_see_a_surface_and_batches_sized_by_them_agree() {
+    // A 3:1 view of the Cornell box: about two thirds of the pixels look past the box into
+    // nothing, leave no imphoton and ask for no light paths.
+    let mut desc = builtin_cornell_box();
+    desc.camera.resolution = [144, 48];
+    let phases = 96;
+    let pixels = 144 * 48;
+    let (whole, whole_progress) =
+        render_imphoton_with_progress(&desc, imphoton_job(1, 2, phases, 21, Mode::ThreeLevel));
+    // Batches of one tile's worth of gathering pixels (at most 4 tiles): background tiles
+    // widen them, and each batch's light paths follow its own estimate.
+    let mut batched_job = imphoton_job(2, 1, phases, 22, Mode::ThreeLevel);
+    batched_job.batch_tiles = 1;
+    let (batched, batched_progress) = render_imphoton_with_progress(&desc, batched_job);
+    for (name, progress) in [
+        ("whole masks", &whole_progress),
+        ("batched", &batched_progress),
+    ] {
+        let per_phase = progress.counters.light_paths as f64 / phases as f64;
+        let camera_hits = progress.counters.imphotons as f64 / phases as f64;
+        eprintln!("{name}: {per_phase:.0} light paths and {camera_hits:.0} imphotons per phase");
+        assert!(
+            per_phase < 0.6 * pixels as f64,
+            "{name}: {per_phase} per phase"
+        );
+        // One light path per pixel that left an imphoton, give or take the tiles' floors
+        // and the probe's guess for the first phase.
+        assert!(
+            (per_phase / camera_hits - 1.0).abs() < 0.15,
+            "{name}: {per_phase} light paths for {camera_hits} imphotons"
+        );
+    }
+    for i in 0..whole.pixel_count() {
+        assert_eq!(batched.count(i), phases as f64, "pixel {i}");
+    }
+    let (m, se) = difference_z_squared(&whole, &batched);
+    eprintln!("whole masks vs batches by gathering pixels: mean z² {m:.3} ± {se:.3}");
+    assert!(m < 1.0 + 5.0 * se, "mean z² {m} ± {se}");
+    assert!(se < 0.05, "too noisy to test");
 }

@@ -230,6 +230,14 @@ fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>
         // Per pixel of the field rows: reference value, relative noise, squared bias.
         let field: Vec<([f32; 3], [f64; 3], [f64; 3])> = (field_rows.start * w..field_rows.end * w)
             .map(|i| {
+                if data.count(i) < 2.0 {
+                    // No noise estimate: its relative noise is infinite (its neighbours'
+                    // pooling skips it), its bias term 0, and its reference value is never
+                    // read (below, such a pixel is inf without it). Early in a large render
+                    // most pixels are like this, and skipping their arithmetic is most of
+                    // the pass.
+                    return ([0.0; 3], [f64::INFINITY; 3], [0.0; 3]);
+                }
                 let m = neighbourhood_min(data, i, mean_at);
                 let (noise, bias) = pixel_error_terms(data, i);
                 let relative = [0, 1, 2].map(|c| noise[c] / ((m[c] as f64).powi(2) + eps));
@@ -239,6 +247,13 @@ fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>
         let field_at = |j: usize| &field[j - field_rows.start * w];
         let (mut noise_sum, mut bias_sum) = (0.0f64, 0.0f64);
         for i in rows.start * w..rows.end * w {
+            if data.count(i) < 2.0 {
+                noise_sum = f64::INFINITY;
+                if let Some(out) = out.as_deref_mut() {
+                    out[i - rows.start * w] = f32::INFINITY;
+                }
+                continue;
+            }
             let noise = neighbourhood_max(data, i, |j| field_at(j).1);
             let (m, _, bias) = *field_at(i);
             let mut pixel = 0.0f64;
@@ -512,6 +527,29 @@ mod tests {
                     "{band_rows} rows: {banded:?} vs {slow:?}"
                 );
                 layers.push(layer);
+            }
+            // Per pixel the layer is the pixel's own error, computed on its own (pixels of
+            // fewer than 2 estimates, here 10 % of the sparse films, are infinite).
+            let eps = relative_epsilon(
+                (0..pixels)
+                    .map(|i| film.mean(i).iter().map(|&v| v as f64).sum::<f64>())
+                    .sum::<f64>()
+                    / (3 * pixels) as f64,
+            );
+            for (i, &value) in layers[0].iter().enumerate() {
+                let noise = pooled_relative_noise(&film, i, eps);
+                let (_, bias) = pixel_error_terms(&film, i);
+                let m = reference_value(&film, i);
+                let alone = ((0..3)
+                    .map(|c| noise[c] + bias[c].max(0.0) / ((m[c] as f64).powi(2) + eps))
+                    .sum::<f64>()
+                    / 3.0)
+                    .sqrt() as f32;
+                assert!(
+                    value == alone || (value - alone).abs() <= 1e-6 * alone.abs(),
+                    "pixel {i}: {value} vs {alone}"
+                );
+                assert_eq!(value.is_infinite(), film.count(i) < 2.0, "pixel {i}");
             }
             // Per pixel the arithmetic does not depend on the bands: bit for bit the same.
             for layer in &layers[1..] {

@@ -517,6 +517,13 @@ pub(super) fn finish_with(
     } else {
         String::new()
     };
+    // Level 3 with nodes part-way through their phases: say what the merged image holds.
+    let fewest = outcome.status.error.min_count;
+    let per_pixel = if fewest.is_finite() && fewest as u64 != phases {
+        format!(" (every pixel has {} or more estimates)", fewest as u64)
+    } else {
+        String::new()
+    };
     let camera = request
         .metadata
         .entries
@@ -527,7 +534,7 @@ pub(super) fn finish_with(
         format!(", PNG preview at {}", e.describe())
     });
     say!(
-        "rendered {w}×{h}: {phases} phases{in_all} over {} process(es) in {}, {}rays ({}rays/s), {}{camera} → {}{preview}",
+        "rendered {w}×{h}: {phases} phases{in_all}{per_pixel} over {} process(es) in {}, {}rays ({}rays/s), {}{camera} → {}{preview}",
         request.job.nodes,
         format_duration(secs),
         si(rays as f64),

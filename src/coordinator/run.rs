@@ -14,7 +14,8 @@ use crate::accuracy::{
 use crate::film::{Exposure, ImageMetadata};
 use crate::runtime::{JobDescription, SignalWatcher};
 use crate::shm::{
-    ControlSegment, CreateError, NodeInfo, NodeState, NodeView, RunId, process_alive, unlink_run,
+    ControlSegment, CreateError, NodeInfo, NodeState, NodeView, RunId, process_alive,
+    unlink_node_segment, unlink_run,
 };
 use crate::util::format_cpu_list;
 use std::fmt;
@@ -279,6 +280,13 @@ pub fn coordinate(
         Err(_) => published_anything(req.run),
     };
     if !keep {
+        // Unlinking a node segment frees its memory (two snapshots, ≈ 70 B per pixel: a
+        // seventh of a second per node at 4K), so the node segments go side by side.
+        std::thread::scope(|scope| {
+            for node in 0..req.job.nodes {
+                scope.spawn(move || unlink_node_segment(req.run, node));
+            }
+        });
         let _ = unlink_run(req.run);
     }
     result

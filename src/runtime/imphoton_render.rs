@@ -3,12 +3,18 @@
 //! Level 1: the T threads of a *group* share a mask (a random subset of the image's 32×32
 //! tiles) and one imphoton map; they take work by atomic cursors and meet at barriers between
 //! the backward pass, the map build, the forward pass and the resolve. A group renders its
-//! mask's part of a phase in *batches* of at most [`ImphotonJob::batch_tiles`] tiles, each
-//! with its own map and `N · (batch pixels / image pixels)` light paths, so that a map stays
-//! cache-sized and a batch short whatever the image size (the paper's level-1 masks). Every
+//! mask's part of a phase in *batches* of about [`ImphotonJob::batch_tiles`] tiles' worth of
+//! pixels that leave imphotons (at most four times that many tiles, see [`super::batches`]),
+//! each with its own map and `N · (batch's gathering pixels / image pixels)` light paths, so
+//! that a map stays cache-sized and a batch short whatever the image size (the paper's
+//! level-1 masks), and pixels that see no surface (background) ask for no light paths. Every
 //! pixel still gets one estimate per phase, at the phase's radius and wavelengths.
 //! (Issue 21 refines DESIGN.md §2, where a group's mask is one unit of a phase: the mask is
 //! now rendered in these bounded batches.)
+//!
+//! With several processes (level 3), node k of N starts its masks' tile order k/N of the way
+//! round the order every node shares, so the nodes' first phases cover the image together
+//! rather than the same tiles first.
 //!
 //! A stop request or an abort is honoured within a work unit (8 rows of a tile, or 256 light
 //! paths): the batch in progress is dropped — none of it reaches the film — and batches the
@@ -28,6 +34,7 @@
 use super::RenderControl;
 use super::affinity::Affinity;
 use super::barrier::PhaseBarrier;
+use super::batches::{Batch, TileGathering, plan_batches};
 use crate::film::Film;
 use crate::imphoton::{Imphoton, ImphotonMap, SECONDARY_TERMINATED};
 use crate::integrator::{
@@ -61,7 +68,8 @@ pub struct ImphotonJob {
     pub threads_per_group: usize,
     /// Phases between meetings (R).
     pub sync_every: u64,
-    /// Light paths per phase for the whole process (split among the groups).
+    /// Light paths per phase for the whole process (split among the groups) if every pixel
+    /// left an imphoton; a phase traces this times the share of pixels that do.
     pub photons_per_phase: u64,
     pub camera_paths: u32,
     pub max_depth: u32,
@@ -86,7 +94,8 @@ pub struct ImphotonJob {
     /// Adapt the light paths' choice of emitters at every meeting to what their merges
     /// carried (otherwise by power, as next-event estimation).
     pub adapt_emission: bool,
-    /// Most tiles a group renders in one batch of a phase ([`DEFAULT_BATCH_TILES`]).
+    /// Tiles' worth of gathering pixels a group renders in one batch of a phase
+    /// ([`DEFAULT_BATCH_TILES`]; a batch holds at most [`BATCH_TILE_CAP`] times as many tiles).
     pub batch_tiles: usize,
     /// Which sequence paths draw from, and the key of its scrambles (shared by the processes
     /// and resumed runs of one render; see [`crate::sampling::PathSampler`]).
@@ -97,6 +106,10 @@ pub struct ImphotonJob {
 /// Tiles per batch by default: 64 tiles are 65 536 pixels, an imphoton map of about 3.4 MB,
 /// the whole of a 256² image; larger images are rendered in batches of this size.
 pub const DEFAULT_BATCH_TILES: usize = 64;
+
+/// A batch takes more tiles where some of its pixels see no surface, up to this many times
+/// [`ImphotonJob::batch_tiles`] (its accumulators and map capacity are sized for that).
+pub const BATCH_TILE_CAP: usize = 4;
 
 /// A progress report from the render (about every 200 ms, and once at the end).
 #[derive(Clone, Debug, Default)]
@@ -136,6 +149,8 @@ struct MapSlot {
     /// estimate (RGB), and the gathered sums (RGB, then the luminance gathered within r/√2).
     direct: Vec<[AtomicF32; 3]>,
     gathered: Vec<[AtomicF32; 4]>,
+    /// Imphotons left by each tile slot's camera paths in the current batch.
+    slot_imphotons: Vec<AtomicU32>,
 }
 
 impl MapSlot {
@@ -152,6 +167,9 @@ impl MapSlot {
             tested: AtomicU64::new(0),
             direct: (0..batch_pixels).map(|_| Default::default()).collect(),
             gathered: (0..batch_pixels).map(|_| Default::default()).collect(),
+            slot_imphotons: (0..batch_pixels.div_ceil(TILE_PIXELS))
+                .map(|_| AtomicU32::new(0))
+                .collect(),
         }
     }
 
@@ -159,6 +177,7 @@ impl MapSlot {
         (self.map.capacity() as f64 * self.map.bytes_per_imphoton()) as usize
             + self.direct.len() * size_of::<[AtomicF32; 3]>()
             + self.gathered.len() * size_of::<[AtomicF32; 4]>()
+            + self.slot_imphotons.len() * size_of::<AtomicU32>()
     }
 }
 
@@ -207,8 +226,8 @@ impl MapSlot {
 struct Group {
     slot: MapSlot,
     barrier: PhaseBarrier,
-    /// Tiles of the current mask.
-    mask: Mutex<Vec<u32>>,
+    /// Tiles of the current mask, and their batches.
+    mask: Mutex<(Vec<u32>, Vec<Batch>)>,
     backward_cursor: AtomicU64,
     forward_cursor: AtomicU64,
     resolve_cursor: AtomicU64,
@@ -231,6 +250,11 @@ struct Shared<'a> {
     interval: AtomicU64,
     start: Instant,
     control: &'a RenderControl,
+    /// Per tile, the pixels expected to leave imphotons (sizes batches and their light paths).
+    gathering: TileGathering,
+    /// Tiles' worth of gathering pixels per batch, and the most tiles a batch may hold.
+    batch_target: u64,
+    batch_cap: usize,
     /// How light paths pick emission groups in the current interval (set at meetings), and
     /// what every thread's light paths carried so far.
     emission: Mutex<EmissionSelection>,
@@ -245,12 +269,26 @@ const STRIP_ROWS: u32 = 8;
 /// Light paths per forward-pass chunk (a chunk holds its maps for its whole duration).
 const PATH_CHUNK: u64 = 256;
 
+/// Pixels of a full tile.
+const TILE_PIXELS: usize = (crate::film::TILE * crate::film::TILE) as usize;
+
 /// Deals the image's tiles to the groups: shuffled for three-level, in order for the baseline.
-fn deal_masks(tiles: usize, groups: usize, mode: Mode, seed: u64, meeting: u64) -> Vec<Vec<u32>> {
+/// Node `node` of `nodes` starts `node/nodes` of the way round the order (all nodes of a
+/// render share the seed), so the nodes' phases reach different tiles first.
+fn deal_masks(
+    tiles: usize,
+    groups: usize,
+    mode: Mode,
+    seed: u64,
+    meeting: u64,
+    (node, nodes): (u64, u64),
+) -> Vec<Vec<u32>> {
     let mut order: Vec<u32> = (0..tiles as u32).collect();
     if mode == Mode::ThreeLevel {
         Rng::keyed(&[seed, meeting, 0x4D41_534B]).shuffle(&mut order);
     }
+    let nodes = nodes.max(1);
+    order.rotate_left((tiles as u64 * (node % nodes) / nodes) as usize);
     let mut masks = vec![Vec::with_capacity(tiles / groups + 1); groups];
     for (i, t) in order.into_iter().enumerate() {
         masks[i % groups].push(t);
@@ -276,8 +314,10 @@ pub fn render_imphoton(
         Mode::SingleLevel => (job.groups * job.threads_per_group).max(1),
     };
     let tiles = film.tile_count();
-    let batch_tiles = tiles.div_ceil(groups).min(job.batch_tiles.max(1));
-    let batch_pixels = batch_tiles * (crate::film::TILE * crate::film::TILE) as usize;
+    let batch_cap = tiles
+        .div_ceil(groups)
+        .min(job.batch_tiles.max(1) * BATCH_TILE_CAP);
+    let batch_pixels = batch_cap * TILE_PIXELS;
     let glossy_imphotons = world
         .materials
         .iter()
@@ -287,10 +327,13 @@ pub fn render_imphoton(
     } else {
         1
     };
-    if job.transport.needs_light_paths() {
+    let (gathering, probe_rays) = if job.transport.needs_light_paths() {
         // Found once per world, here rather than inside the first phase's backward pass.
         world.boundaries();
-    }
+        TileGathering::probe(world, film, groups * tpg)
+    } else {
+        (TileGathering::all_pixels(film), 0)
+    };
     let shared = Shared {
         world,
         film,
@@ -299,7 +342,7 @@ pub fn render_imphoton(
             .map(|_| Group {
                 slot: MapSlot::new(batch_pixels, capacity, glossy_imphotons),
                 barrier: PhaseBarrier::new(tpg),
-                mask: Mutex::new(Vec::new()),
+                mask: Mutex::new((Vec::new(), Vec::new())),
                 backward_cursor: AtomicU64::new(0),
                 forward_cursor: AtomicU64::new(0),
                 resolve_cursor: AtomicU64::new(0),
@@ -314,9 +357,18 @@ pub fn render_imphoton(
         interval: AtomicU64::new(0),
         start: Instant::now(),
         control,
+        gathering,
+        batch_target: (job.batch_tiles.max(1) * TILE_PIXELS) as u64,
+        batch_cap,
         emission: Mutex::new(world.lights.selection_by_power()),
         emission_tally: Mutex::new(EmissionTally::new(world.lights.group_count())),
     };
+    // The probe's rays are part of the render's work.
+    shared.groups[0]
+        .totals
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .rays += probe_rays;
     let affinity = if job.pin_threads {
         Affinity::current()
     } else {
@@ -388,7 +440,7 @@ fn worker_thread(shared: &Shared, g: usize, t: usize, tpg: usize, process_leader
         counters: Counters::default(),
         emission: EmissionTally::new(shared.world.lights.group_count()),
     };
-    let mut mask: Vec<u32> = Vec::new();
+    let mut mask: (Vec<u32>, Vec<Batch>) = (Vec::new(), Vec::new());
     let mut emission = shared.world.lights.selection_by_power();
     loop {
         // Meeting: every thread of every group.
@@ -409,9 +461,16 @@ fn worker_thread(shared: &Shared, g: usize, t: usize, tpg: usize, process_leader
                     job.mode,
                     job.seed,
                     interval,
+                    (job.phase_offset, job.phase_stride),
                 );
                 for (grp, m) in shared.groups.iter().zip(masks) {
-                    *grp.mask.lock().unwrap_or_else(|e| e.into_inner()) = m;
+                    let plan = plan_batches(
+                        &m,
+                        |tile| shared.gathering.estimate(tile),
+                        shared.batch_target,
+                        shared.batch_cap,
+                    );
+                    *grp.mask.lock().unwrap_or_else(|e| e.into_inner()) = (m, plan);
                 }
                 if job.adapt_emission {
                     let tally = shared
@@ -438,7 +497,16 @@ fn worker_thread(shared: &Shared, g: usize, t: usize, tpg: usize, process_leader
         for k in 0..phases_in_interval {
             let local_phase = interval * job.sync_every + k;
             let phase = job.first_phase + local_phase * job.phase_stride.max(1) + job.phase_offset;
-            let completed = run_phase(shared, g, t, tpg, phase, &mask, &emission, &mut local);
+            let completed = run_phase(
+                shared,
+                g,
+                t,
+                tpg,
+                phase,
+                (&mask.0, &mask.1),
+                &emission,
+                &mut local,
+            );
             if t == 0 && completed {
                 group.phases_done.fetch_add(1, Ordering::Relaxed);
             }
@@ -474,24 +542,20 @@ fn run_phase(
     t: usize,
     tpg: usize,
     phase: u64,
-    mask: &[u32],
+    (mask, batches): (&[u32], &[Batch]),
     emission: &EmissionSelection,
     local: &mut ThreadLocal,
 ) -> bool {
     let job = shared.job;
     let film = shared.film;
     let group = &shared.groups[g];
-    let batches = mask.len().div_ceil(job.batch_tiles.max(1)).max(1);
-    let per_batch = mask.len().div_ceil(batches).max(1);
     let image_pixels = film.pixel_count().max(1) as f64;
-    for (b, tiles) in mask.chunks(per_batch).enumerate() {
-        // Light paths matched to the pixels the batch covers.
-        let pixels: u64 = tiles
-            .iter()
-            .map(|&tile| film.tile_rect(tile as usize).pixels().count() as u64)
-            .sum();
-        let light_paths =
-            ((job.photons_per_phase as f64 * pixels as f64 / image_pixels).ceil() as u64).max(1);
+    for (b, batch) in batches.iter().enumerate() {
+        let tiles = &mask[batch.start..batch.end];
+        // Light paths matched to the pixels of the batch that leave imphotons.
+        let light_paths = ((job.photons_per_phase as f64 * batch.gathering as f64 / image_pixels)
+            .ceil() as u64)
+            .max(1);
         let mut params = PhaseParams::new(
             job.seed,
             phase,
@@ -651,6 +715,7 @@ impl PhaseRun<'_> {
             let slot = (u / strips_per_tile) as usize;
             let rect = film.tile_rect(self.tiles[slot] as usize);
             let y0 = rect.y0 + (u % strips_per_tile) as u32 * STRIP_ROWS;
+            let imphotons_before = local.imphotons.len();
             for py in y0..(y0 + STRIP_ROWS).min(rect.y1) {
                 for px in rect.x0..rect.x1 {
                     let index = batch_index(slot, px, py, rect.x0, rect.y0);
@@ -669,6 +734,10 @@ impl PhaseRun<'_> {
                     }
                 }
             }
+            group.slot.slot_imphotons[slot].fetch_add(
+                (local.imphotons.len() - imphotons_before) as u32,
+                Ordering::Relaxed,
+            );
         }
         if self.leader() {
             group.forward_cursor.store(0, Ordering::Relaxed);
@@ -821,6 +890,7 @@ impl PhaseRun<'_> {
                 break;
             }
             let rect = film.tile_rect(self.tiles[i] as usize);
+            let imphotons = slot.slot_imphotons[i].swap(0, Ordering::Relaxed);
             if scale.is_nan() {
                 counters.phases_dropped += 1;
                 for (x, y) in rect.pixels() {
@@ -830,6 +900,10 @@ impl PhaseRun<'_> {
                 }
                 continue;
             }
+            shared.gathering.record(
+                self.tiles[i],
+                imphotons.div_ceil(shared.job.camera_paths.max(1)),
+            );
             film.write_tile(self.tiles[i] as usize, |w| {
                 for (x, y) in w.rect().pixels() {
                     let p = batch_index(i, x, y, rect.x0, rect.y0) as usize;
@@ -862,7 +936,7 @@ mod tests {
     fn masks_cover_every_tile_exactly_once_between_meetings() {
         for groups in [1usize, 3, 4, 7] {
             for meeting in 0..5 {
-                let masks = deal_masks(100, groups, Mode::ThreeLevel, 42, meeting);
+                let masks = deal_masks(100, groups, Mode::ThreeLevel, 42, meeting, (0, 1));
                 let mut seen = vec![0u32; 100];
                 for m in &masks {
                     for &t in m {
@@ -879,13 +953,20 @@ mod tests {
         }
         // Masks differ between meetings (re-randomised), but not the baseline's.
         assert_ne!(
-            deal_masks(100, 4, Mode::ThreeLevel, 42, 0),
-            deal_masks(100, 4, Mode::ThreeLevel, 42, 1)
+            deal_masks(100, 4, Mode::ThreeLevel, 42, 0, (0, 1)),
+            deal_masks(100, 4, Mode::ThreeLevel, 42, 1, (0, 1))
         );
         assert_eq!(
-            deal_masks(10, 1, Mode::SingleLevel, 42, 0)[0],
+            deal_masks(10, 1, Mode::SingleLevel, 42, 0, (0, 1))[0],
             (0..10).collect::<Vec<u32>>()
         );
+        // Two nodes share the order, each starting half-way round the other's: the first
+        // halves of their masks cover every tile once.
+        let node0 = deal_masks(100, 1, Mode::ThreeLevel, 42, 0, (0, 2)).remove(0);
+        let node1 = deal_masks(100, 1, Mode::ThreeLevel, 42, 0, (1, 2)).remove(0);
+        let mut first: Vec<u32> = node0[..50].iter().chain(&node1[..50]).copied().collect();
+        first.sort_unstable();
+        assert_eq!(first, (0..100).collect::<Vec<u32>>());
     }
 
     #[test]

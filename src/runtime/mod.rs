@@ -4,6 +4,7 @@
 
 mod affinity;
 mod barrier;
+mod batches;
 mod imphoton_render;
 mod job;
 mod path_render;

@@ -153,29 +153,38 @@ pub fn run_worker(opts: &WorkerOptions) -> Result<WorkerReport, WorkerError> {
         } => super::job::default_layout(threads, *groups, *threads_per_group),
         MethodJob::Path => (1, threads),
     };
-    let segment = NodeSegment::create(
-        opts.run,
-        opts.segment,
-        NodeLayout {
-            width: w,
-            height: h,
-            values_per_pixel: VALUES_PER_PIXEL as u32,
-            cpus: cpu_bitmap(&cpus),
-            groups: groups as u32,
-            threads_per_group: tpg as u32,
-        },
-    )
-    .map_err(WorkerError::Segment)?;
-    segment.set_state(NodeState::Loading);
-    segment.beat();
-    let world = match World::from_desc(&desc) {
-        Ok(w) => w,
-        Err(e) => {
-            segment.set_state(NodeState::Failed);
-            return Err(WorkerError::World(format!("{}: {e}", desc.source)));
-        }
-    };
-    let film = Film::new(w, h);
+    // The film's zeroed pages (≈ 70 B per pixel) are faulted in on another thread while the
+    // segment's memory is allocated and the world built: at 4K each takes a few tenths of a
+    // second before the first phase.
+    let (segment, world, film) = std::thread::scope(|scope| -> Result<_, WorkerError> {
+        let film = scope.spawn(|| Film::new(w, h));
+        let segment = NodeSegment::create(
+            opts.run,
+            opts.segment,
+            NodeLayout {
+                width: w,
+                height: h,
+                values_per_pixel: VALUES_PER_PIXEL as u32,
+                cpus: cpu_bitmap(&cpus),
+                groups: groups as u32,
+                threads_per_group: tpg as u32,
+            },
+        )
+        .map_err(WorkerError::Segment)?;
+        segment.set_state(NodeState::Loading);
+        segment.beat();
+        let world = match World::from_desc(&desc) {
+            Ok(w) => w,
+            Err(e) => {
+                segment.set_state(NodeState::Failed);
+                return Err(WorkerError::World(format!("{}: {e}", desc.source)));
+            }
+        };
+        let film = film
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        Ok((segment, world, film))
+    })?;
     let control = {
         let view = control_view.clone();
         RenderControl::with_external_stop(move || view.stop_requested())

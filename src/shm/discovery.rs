@@ -100,6 +100,16 @@ pub fn unlink_run(run: RunId) -> Result<usize, UnlinkError> {
     Ok(removed)
 }
 
+/// Removes node segment `node` of `run` if it exists (its memory is freed once no process maps
+/// it).
+pub fn unlink_node_segment(run: RunId, node: u32) -> Result<(), UnlinkError> {
+    let name = run.node_segment_name(node);
+    unlink_name(&name).map_err(|errno| UnlinkError::Unlink {
+        segment: name,
+        errno,
+    })
+}
+
 /// Whether a process with this pid exists (`kill(pid, 0)`; EPERM means it exists but belongs
 /// to someone else). Pids read from a segment are untrusted: 0 and values that are not
 /// positive `pid_t`s would address process groups, so they count as not alive. A zombie

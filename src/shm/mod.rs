@@ -197,7 +197,7 @@ pub use clock::monotonic_ns;
 pub use control::{ControlSegment, ControlView};
 pub use discovery::{
     Liveness, RunLiveness, RunSegments, SegmentOwner, list_runs, process_alive, run_liveness,
-    unlink_run,
+    unlink_node_segment, unlink_run,
 };
 pub use error::{
     AttachError, CreateError, ListError, ParseRunIdError, PublishError, ReadError,

@@ -240,7 +240,15 @@ pub fn imphoton_job(
 
 /// Renders with the imphoton method; `job.photons_per_phase == 0` means one per pixel and a
 /// zero initial radius means the default footprint-derived one.
-pub fn render_imphoton_film(desc: &SceneDesc, mut job: ImphotonJob) -> FilmData {
+pub fn render_imphoton_film(desc: &SceneDesc, job: ImphotonJob) -> FilmData {
+    render_imphoton_with_progress(desc, job).0
+}
+
+/// [`render_imphoton_film`], with the render's final progress report (its counters).
+pub fn render_imphoton_with_progress(
+    desc: &SceneDesc,
+    mut job: ImphotonJob,
+) -> (FilmData, imphoton::runtime::ImphotonProgress) {
     let world = World::from_desc(desc).expect("test scene must build");
     let (w, h) = (desc.camera.resolution[0], desc.camera.resolution[1]);
     if job.photons_per_phase == 0 {
@@ -250,8 +258,8 @@ pub fn render_imphoton_film(desc: &SceneDesc, mut job: ImphotonJob) -> FilmData 
         job.radius.initial = initial_radius(&world, 2.0);
     }
     let film = Film::new(w, h);
-    render_imphoton(&world, &film, &job, &RenderControl::default(), &mut |_| {});
-    film.snapshot()
+    let progress = render_imphoton(&world, &film, &job, &RenderControl::default(), &mut |_| {});
+    (film.snapshot(), progress)
 }
 
 /// Mean luminance over all pixels of a film's mean image.
