@@ -290,7 +290,8 @@ pub struct PhasesArgs {
     /// end at their imphoton).
     #[arg(long, value_enum, default_value = "mis")]
     pub estimator: super::EstimatorArg,
-    /// Most tiles per batch of a phase (a batch's map and light paths are bounded by it).
+    /// Tiles' worth of pixels that see a surface per batch of a phase (a batch's map and
+    /// light paths are bounded by it; a batch holds at most 4 times as many tiles).
     #[arg(long, default_value_t = crate::runtime::DEFAULT_BATCH_TILES)]
     pub batch_tiles: usize,
     /// Image sizes to compare (e.g. 256x256,1024x1024,1920x1080,3840x2160): one timed run
@@ -322,10 +323,11 @@ fn phases_by_resolution(args: &PhasesArgs) -> Result<(), CliError> {
         .unwrap_or_else(available_threads);
     let (groups, tpg) = default_layout(threads, None, None);
     say!(
-        "{} s per size, {threads} threads ({groups}×{tpg}), estimator {}, batches of ≤ {} tiles",
+        "{} s per size, {threads} threads ({groups}×{tpg}), estimator {}, batches of {} tiles' worth of pixels that see a surface (≤ {} tiles)",
         args.seconds,
         args.estimator.estimator().name(),
-        args.batch_tiles
+        args.batch_tiles,
+        args.batch_tiles * crate::runtime::BATCH_TILE_CAP
     );
     say!(
         "{:<11} {:>9} {:>13} {:>13} {:>11} {:>7} {:>10} {:>12} {:>12}",

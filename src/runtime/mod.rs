@@ -61,6 +61,6 @@ impl RenderControl {
 }
 pub use barrier::PhaseBarrier;
 pub use imphoton_render::{
-    DEFAULT_BATCH_TILES, ImphotonJob, ImphotonProgress, Mode, render_imphoton,
+    BATCH_TILE_CAP, DEFAULT_BATCH_TILES, ImphotonJob, ImphotonProgress, Mode, render_imphoton,
 };
 pub use path_render::{PathJob, PathProgress, render_path};
