@@ -221,6 +221,14 @@ fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>
 
     let band_sums = |band: usize, mut out: Option<&mut [f32]>| {
         let rows = rows_of(band);
+        // A band where no pixel has 2 estimates yet (most of a large render's first phases)
+        // is infinite throughout: its halo and fields would not be read.
+        if (rows.start * w..rows.end * w).all(|i| data.count(i) < 2.0) {
+            if let Some(out) = out.as_deref_mut() {
+                out[..rows.len() * w].fill(f32::INFINITY);
+            }
+            return (f64::INFINITY, 0.0);
+        }
         let grown = |by: usize| rows.start.saturating_sub(by)..(rows.end + by).min(h);
         let (mean_rows, field_rows) = (grown(2), grown(1));
         let means: Vec<[f32; 3]> = (mean_rows.start * w..mean_rows.end * w)
@@ -507,7 +515,21 @@ mod tests {
         for (width, height, seed, sparse) in
             [(37, 23, 5, true), (41, 19, 6, false), (5, 130, 7, true)]
         {
-            let film = random_film(width, height, seed, sparse);
+            let mut film = random_film(width, height, seed, sparse);
+            if height > 100 {
+                // Rows 64..70 with one estimate each: bands of up to 6 rows there have no
+                // pixel with an error estimate.
+                for pixel in film.values
+                    [64 * width as usize * VALUES_PER_PIXEL..70 * width as usize * VALUES_PER_PIXEL]
+                    .chunks_mut(VALUES_PER_PIXEL)
+                {
+                    let n = pixel[6].max(1.0);
+                    for v in pixel.iter_mut() {
+                        *v /= n;
+                    }
+                    pixel[6] = 1.0;
+                }
+            }
             let pixels = film.pixel_count();
             let slow = estimate_error_strided(&film, 1, false);
             let mut layers = Vec::new();
