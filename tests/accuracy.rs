@@ -121,7 +121,7 @@ fn target_error_stops_renders_whose_true_error_meets_the_target() {
                 threads_per_group: None,
                 sync_every: 2,
                 photons_per_phase: None,
-                radius_scale: 2.0,
+                radius_scale: Some(2.0),
                 alpha: 2.0 / 3.0,
                 pin_threads: false,
                 estimator: imphoton::integrator::Estimator::Mis,

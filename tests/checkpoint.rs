@@ -136,7 +136,7 @@ fn checkpoints_of_other_scenes_settings_or_damaged_files_are_refused() {
     };
     let other = "belongs to another render";
     refused(&["--resolution", "48x48"], other);
-    refused(&["--resolution", "32x32", "--radius-scale", "3"], other);
+    refused(&["--resolution", "32x32", "--radius-scale", "4"], other);
     refused(&["--resolution", "32x32", "--max-depth", "2"], other);
     refused(&["--resolution", "32x32", "--method", "path"], other);
     refused(&["--resolution", "32x32", "--effects", "direct"], other);

@@ -171,7 +171,7 @@ fn merged_processes_match_a_single_process_render_statistically() {
             threads_per_group: Some(1),
             sync_every: 2,
             photons_per_phase: None,
-            radius_scale: 2.0,
+            radius_scale: Some(2.0),
             alpha: 2.0 / 3.0,
             pin_threads: false,
             estimator: imphoton::integrator::Estimator::Mis,

@@ -646,7 +646,7 @@ pub fn snapshot(args: &SnapshotArgs) -> Result<(), CliError> {
                     threads_per_group: None,
                     sync_every: 4,
                     photons_per_phase: None,
-                    radius_scale: crate::integrator::DEFAULT_RADIUS_SCALE,
+                    radius_scale: Some(crate::integrator::DEFAULT_RADIUS_SCALE),
                     alpha: crate::integrator::DEFAULT_ALPHA,
                     pin_threads: true,
                     estimator: crate::integrator::Estimator::Mis,

@@ -188,7 +188,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
                 sync_every: 4,
                 photons_per_phase: None,
                 mode: ModeArg::ThreeLevel,
-                radius_scale: crate::integrator::DEFAULT_RADIUS_SCALE,
+                radius_scale: None,
                 alpha: crate::integrator::DEFAULT_ALPHA,
                 no_pin: false,
                 estimator,

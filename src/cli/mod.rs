@@ -327,9 +327,10 @@ pub struct ImphotonArgs {
     /// How light paths pick their emitters.
     #[arg(long, value_enum, default_value = "adaptive")]
     pub light_selection: LightSelectionArg,
-    /// Initial gather radius as a multiple of the median pixel footprint.
-    #[arg(long, default_value_t = crate::integrator::DEFAULT_RADIUS_SCALE)]
-    pub radius_scale: f32,
+    /// Initial gather radius as a multiple of the median pixel footprint (default: 2 in a scene
+    /// with caustics, 3 in one without; see `imphoton effects`).
+    #[arg(long)]
+    pub radius_scale: Option<f32>,
     /// Radius reduction α of progressive photon mapping (0 < α < 1).
     #[arg(long, default_value_t = crate::integrator::DEFAULT_ALPHA)]
     pub alpha: f32,

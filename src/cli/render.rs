@@ -96,7 +96,7 @@ pub(super) fn prepare(args: &RenderArgs, nodes: u32) -> Result<Prepared, CliErro
     if !(ia.alpha > 0.0 && ia.alpha < 1.0) {
         return Err(CliError::input("--alpha must lie strictly between 0 and 1"));
     }
-    if !(ia.radius_scale > 0.0 && ia.radius_scale.is_finite()) {
+    if ia.radius_scale.is_some_and(|s| !(s > 0.0 && s.is_finite())) {
         return Err(CliError::input("--radius-scale must be a positive number"));
     }
     if ia.sync_every == 0 {

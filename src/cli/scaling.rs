@@ -169,7 +169,7 @@ pub fn scaling(args: &ScalingArgs) -> Result<(), CliError> {
                         threads_per_group: None,
                         sync_every: 4,
                         photons_per_phase: args.photons_per_phase,
-                        radius_scale: crate::integrator::DEFAULT_RADIUS_SCALE,
+                        radius_scale: Some(crate::integrator::DEFAULT_RADIUS_SCALE),
                         alpha: crate::integrator::DEFAULT_ALPHA,
                         pin_threads: true,
                         estimator: args.estimator.estimator(),

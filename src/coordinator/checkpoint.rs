@@ -178,7 +178,8 @@ impl Digest {
                 estimator,
                 ..
             } => format!(
-                "imphoton (radius scale {radius_scale}, alpha {alpha}{}{})",
+                "imphoton (radius scale {}, alpha {alpha}{}{})",
+                radius_scale.map_or("by scene".to_string(), |s| s.to_string()),
                 if *single_level { ", single-level" } else { "" },
                 // The paper's estimator keeps the digest of checkpoints written before `mis`;
                 // the emitter choice changes only how fast, not what, a render converges to.

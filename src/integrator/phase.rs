@@ -167,12 +167,27 @@ impl<'a> PhaseParams<'a> {
     }
 }
 
-/// Initial gather radius, in median pixel footprints, unless the user picks another. A larger
-/// radius trades bias for noise, and which wins depends on the scene (README, "What accuracy
-/// costs"; true error after 120 s / 90 s, gather discs clipped at surface edges): on the
-/// diffuse Cornell box 4.0 % at 1.5, 2.9 % at 2, 2.3 % at 3, 2.2 % at 4; on the glass-sphere
-/// caustic 3.4 % at 2 and 4.6 % at 3 (α = 0.8: 2.2 % and 6.0 %). 2 serves both.
+/// Initial gather radius, in median pixel footprints, for a scene with caustics, unless the
+/// user picks another. A larger radius trades bias for noise, and which wins depends on the
+/// scene (README, "What accuracy costs"; true error after 120 s / 90 s, gather discs clipped at
+/// surface edges): on the diffuse Cornell box 4.0 % at 1.5, 2.9 % at 2, 2.3 % at 3, 2.2 % at 4;
+/// on the glass-sphere caustic 3.4 % at 2 and 4.6 % at 3 (α = 0.8: 2.2 % and 6.0 %); with the
+/// `mis` estimator 3.78 % at 2 and 5.04 % at 3 there, while on the Cornell box scale 3 needs
+/// 0.49–0.50× Mitsuba's time to its 5.67 % where 2 needs 0.75×. A caustic is sharp and wants the
+/// small radius; diffuse interreflection is smooth and wants the large one.
 pub const DEFAULT_RADIUS_SCALE: f32 = 2.0;
+/// The initial radius scale for a scene the effects analysis finds no caustics in.
+pub const CAUSTIC_FREE_RADIUS_SCALE: f32 = 3.0;
+
+/// The initial radius scale a scene gets by default: [`DEFAULT_RADIUS_SCALE`] where light
+/// reaches diffuse surfaces through mirrors or glass, [`CAUSTIC_FREE_RADIUS_SCALE`] elsewhere.
+pub fn default_radius_scale(scene_has_caustics: bool) -> f32 {
+    if scene_has_caustics {
+        DEFAULT_RADIUS_SCALE
+    } else {
+        CAUSTIC_FREE_RADIUS_SCALE
+    }
+}
 /// Radius reduction α: Knaus and Zwicker's asymptotically best 2/3 for the mean squared error.
 pub const DEFAULT_ALPHA: f32 = 2.0 / 3.0;
 

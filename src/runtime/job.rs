@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Bumped whenever the encoded form changes; a worker refuses other versions.
-pub const JOB_VERSION: u32 = 4;
+pub const JOB_VERSION: u32 = 5;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum SceneRef {
@@ -31,7 +31,9 @@ pub enum MethodJob {
         threads_per_group: Option<usize>,
         sync_every: u64,
         photons_per_phase: Option<u64>,
-        radius_scale: f32,
+        /// Initial gather radius in pixel footprints; `None`: by scene
+        /// ([`crate::integrator::default_radius_scale`]).
+        radius_scale: Option<f32>,
         alpha: f32,
         pin_threads: bool,
         estimator: Estimator,
@@ -241,7 +243,12 @@ impl JobDescription {
             max_depth: self.max_depth.unwrap_or(PathSettings::default().max_depth),
             seed: self.node_seed(node, generation),
             radius: RadiusSchedule {
-                initial: initial_radius(world, *radius_scale),
+                initial: initial_radius(
+                    world,
+                    radius_scale.unwrap_or_else(|| {
+                        crate::integrator::default_radius_scale(analyse(world).transport.caustics)
+                    }),
+                ),
                 alpha: *alpha,
             },
             first_phase: self.first_phase.max(1),
