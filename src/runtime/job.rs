@@ -2,7 +2,7 @@
 //! segment, and how a worker turns it into a scene and a renderer configuration.
 
 use super::{ImphotonJob, Mode, PathJob};
-use crate::effects::{EffectsChoice, analyse};
+use crate::effects::{EffectPlan, EffectsChoice, analyse};
 use crate::integrator::{Estimator, PathSettings, RadiusSchedule, Transport, initial_radius};
 use crate::sampling::SamplerKind;
 use crate::scene::{SceneDesc, builtin_cornell_box, load_scene, parse_camera_override};
@@ -194,9 +194,17 @@ impl JobDescription {
 
     /// The transport to simulate in `world`: everything, or what the effects analysis finds.
     pub fn transport(&self, world: &World) -> Transport {
+        self.transport_with(|| analyse(world))
+    }
+
+    /// [`Self::transport`], the analysis asked of `plan` only if the choice needs it.
+    fn transport_with<P: std::borrow::Borrow<EffectPlan>>(
+        &self,
+        plan: impl FnOnce() -> P,
+    ) -> Transport {
         match &self.effects {
             EffectsChoice::All => Transport::ALL,
-            choice => choice.resolve(&analyse(world)),
+            choice => choice.resolve(plan().borrow()),
         }
     }
 
@@ -229,6 +237,10 @@ impl JobDescription {
             default_layout(threads, *groups, *threads_per_group)
         };
         let (w, h) = (world.camera.width as u64, world.camera.height as u64);
+        // The effects analysis (tens of thousands of probe paths) serves both the transport
+        // and the default radius, run once and only if either needs it.
+        let plan = std::cell::OnceCell::new();
+        let plan = || plan.get_or_init(|| analyse(world));
         Some(ImphotonJob {
             mode: if *single_level {
                 Mode::SingleLevel
@@ -246,7 +258,7 @@ impl JobDescription {
                 initial: initial_radius(
                     world,
                     radius_scale.unwrap_or_else(|| {
-                        crate::integrator::default_radius_scale(analyse(world).transport.caustics)
+                        crate::integrator::default_radius_scale(plan().transport.caustics)
                     }),
                 ),
                 alpha: *alpha,
@@ -257,7 +269,7 @@ impl JobDescription {
             phases: self.quota_per_node,
             time: None,
             pin_threads: *pin_threads,
-            transport: self.transport(world),
+            transport: self.transport_with(plan),
             estimator: *estimator,
             adapt_emission: *adapt_emission,
             batch_tiles: super::DEFAULT_BATCH_TILES,
