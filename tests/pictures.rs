@@ -161,7 +161,7 @@ fn falsecolor_on_a_bad_or_missing_exr_exits_2_with_a_message() {
         height: 4,
         pixels: vec![[0.01; 3]; 16],
     };
-    write_exr(&plain, &image, &[], &ImageMetadata::default()).unwrap();
+    write_exr(&plain, &image, None, &ImageMetadata::default()).unwrap();
     let (code, text) = falsecolor(&[plain.as_os_str(), os("--layer"), os("error")]);
     assert_eq!(code, Some(2), "{text}");
     assert!(
@@ -199,7 +199,7 @@ fn falsecolor_draws_the_layer_with_a_legend_beside_it() {
     write_exr(
         &exr,
         &image,
-        &[(ERROR_CHANNEL, error)],
+        Some((ERROR_CHANNEL, &error)),
         &ImageMetadata::default(),
     )
     .unwrap();

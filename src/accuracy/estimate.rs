@@ -24,7 +24,7 @@
 //! it; the neighbourhood says what the pixel should be. Elsewhere the two agree, except at
 //! the bright side of an edge, where the estimate errs on the safe side.
 
-use crate::film::FilmData;
+use crate::film::{FilmData, RgbImage};
 use crate::spectral::luminance_of_rgb;
 
 /// `1 / (1 − 2^(−1/2))`: the bias of the radius-r estimate per unit δ, for bias ∝ r.
@@ -180,9 +180,10 @@ fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
     neighbourhood_max(data, index, |j| relative_noise(data, j, eps))
 }
 
-/// Rows a band of the full-image error pass covers. Each band recomputes its halo (two rows
-/// each side: the pooled noise reads the neighbours' relative noise, which reads their
-/// neighbours' means), about 6 % extra at 64 rows, and keeps its scratch in cache: the
+/// Rows a band of the full-image error pass covers. Each band recomputes its halo of relative
+/// noise (a row each side: the pooled noise reads the neighbours' relative noise; the means
+/// they read are computed once for the image), about 3 % extra at 64 rows, and keeps its
+/// scratch in cache: the
 /// image-sized fields it replaces cost 60 B per pixel (half a gigabyte at 4K) and most of the
 /// 1.8 s a 4K render's end took to estimate its error.
 const BAND_ROWS: usize = 64;
@@ -200,24 +201,36 @@ struct ImageSums {
 /// `layer`, each pixel's estimated relative error is written there too. Per pixel the
 /// arithmetic is that of [`reference_value`], [`pooled_relative_noise`] and
 /// [`pixel_error_terms`]; only the order in which the sums are added differs.
-fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>) -> ImageSums {
+fn image_error_sums(
+    data: &FilmData,
+    band_rows: usize,
+    layer: Option<&mut [f32]>,
+) -> (ImageSums, Vec<[f32; 3]>) {
     let (w, h) = (data.width as usize, data.height as usize);
     let band_rows = band_rows.max(1);
     let bands = h.div_ceil(band_rows);
     let rows_of = |band: usize| band * band_rows..((band + 1) * band_rows).min(h);
-    // First pass: the image mean (which sets ε) and the fewest estimates.
-    let firsts = over_bands(bands, |band| {
-        let (mut sum, mut fewest) = (0.0f64, f64::INFINITY);
-        for i in rows_of(band).start * w..rows_of(band).end * w {
-            let m = data.mean(i);
-            sum += (m[0] + m[1] + m[2]) as f64;
-            fewest = fewest.min(data.count(i));
-        }
-        (sum, fewest)
-    });
+    // First pass: every pixel's mean (kept: the bands' halos read them, and they are the
+    // image a render writes), the image mean (which sets ε) and the fewest estimates.
+    let mut means = vec![[0.0f32; 3]; w * h];
+    let firsts = {
+        let mut pieces: Vec<&mut [[f32; 3]]> = means.chunks_mut(band_rows * w.max(1)).collect();
+        over_band_slices(&mut pieces, |band, piece| {
+            let (mut sum, mut fewest) = (0.0f64, f64::INFINITY);
+            let first = rows_of(band).start * w;
+            for (k, out) in piece.iter_mut().enumerate() {
+                let m = data.mean(first + k);
+                *out = m;
+                sum += (m[0] + m[1] + m[2]) as f64;
+                fewest = fewest.min(data.count(first + k));
+            }
+            (sum, fewest)
+        })
+    };
     let mean_all = firsts.iter().map(|f| f.0).sum::<f64>() / (3 * w * h) as f64;
     let min_count = firsts.iter().map(|f| f.1).fold(f64::INFINITY, f64::min);
     let eps = relative_epsilon(mean_all);
+    let mean_at = |j: usize| means[j];
 
     let band_sums = |band: usize, mut out: Option<&mut [f32]>| {
         let rows = rows_of(band);
@@ -229,12 +242,7 @@ fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>
             }
             return (f64::INFINITY, 0.0);
         }
-        let grown = |by: usize| rows.start.saturating_sub(by)..(rows.end + by).min(h);
-        let (mean_rows, field_rows) = (grown(2), grown(1));
-        let means: Vec<[f32; 3]> = (mean_rows.start * w..mean_rows.end * w)
-            .map(|i| data.mean(i))
-            .collect();
-        let mean_at = |j: usize| means[j - mean_rows.start * w];
+        let field_rows = rows.start.saturating_sub(1)..(rows.end + 1).min(h);
         // Per pixel of the field rows: reference value, relative noise, squared bias.
         let field: Vec<([f32; 3], [f64; 3], [f64; 3])> = (field_rows.start * w..field_rows.end * w)
             .map(|i| {
@@ -286,12 +294,13 @@ fn image_error_sums(data: &FilmData, band_rows: usize, layer: Option<&mut [f32]>
         }
         None => over_bands(bands, |band| band_sums(band, None)),
     };
-    ImageSums {
+    let sums = ImageSums {
         mean_all,
         min_count,
         noise: sums.iter().map(|s| s.0).sum(),
         bias: sums.iter().map(|s| s.1).sum(),
-    }
+    };
+    (sums, means)
 }
 
 impl ImageSums {
@@ -391,7 +400,7 @@ fn estimate_error_strided(data: &FilmData, stride: usize, precompute: bool) -> E
         return ErrorEstimate::default();
     }
     if stride == 1 && precompute {
-        return image_error_sums(data, BAND_ROWS, None).estimate(all);
+        return image_error_sums(data, BAND_ROWS, None).0.estimate(all);
     }
     let mut sums = ImageSums {
         mean_all: 0.0,
@@ -421,19 +430,49 @@ fn estimate_error_strided(data: &FilmData, stride: usize, precompute: bool) -> E
 
 /// Per-pixel estimated relative error (RMS over the three channels), for an EXR layer.
 pub fn per_pixel_estimated_error(data: &FilmData) -> Vec<f32> {
-    estimate_error_with_layer(data).1
+    final_figures(data).layer
 }
 
-/// [`estimate_error`] over every pixel and [`per_pixel_estimated_error`] from one noise field
-/// and one pass: a render's final figures, where each alone costs about a second at 4K.
-pub fn estimate_error_with_layer(data: &FilmData) -> (ErrorEstimate, Vec<f32>) {
+/// A render's final figures from one pass over the film: the image, its estimated error
+/// over every pixel and the per-pixel error layer.
+#[derive(Clone, Debug)]
+pub struct FinalFigures {
+    pub estimate: ErrorEstimate,
+    /// [`per_pixel_estimated_error`], for the EXR's error layer.
+    pub layer: Vec<f32>,
+    /// [`FilmData::to_image`].
+    pub image: RgbImage,
+}
+
+/// [`estimate_error`] over every pixel, [`per_pixel_estimated_error`] and the image, from one
+/// noise field and one computation of the means: each alone costs a few tenths of a second
+/// at 4K, at the end of every render.
+pub fn final_figures(data: &FilmData) -> FinalFigures {
     let pixels = data.pixel_count();
     if pixels == 0 {
-        return (ErrorEstimate::default(), Vec::new());
+        return FinalFigures {
+            estimate: ErrorEstimate::default(),
+            layer: Vec::new(),
+            image: data.to_image(),
+        };
     }
     let mut layer = vec![0.0f32; pixels];
-    let sums = image_error_sums(data, BAND_ROWS, Some(&mut layer));
-    (sums.estimate(pixels), layer)
+    let (sums, means) = image_error_sums(data, BAND_ROWS, Some(&mut layer));
+    FinalFigures {
+        estimate: sums.estimate(pixels),
+        layer,
+        image: RgbImage {
+            width: data.width,
+            height: data.height,
+            pixels: means,
+        },
+    }
+}
+
+/// [`final_figures`] without the image.
+pub fn estimate_error_with_layer(data: &FilmData) -> (ErrorEstimate, Vec<f32>) {
+    let figures = final_figures(data);
+    (figures.estimate, figures.layer)
 }
 
 #[cfg(test)]
@@ -535,8 +574,10 @@ mod tests {
             let mut layers = Vec::new();
             for band_rows in [1, 2, 3, 64] {
                 let mut layer = vec![0.0f32; pixels];
-                let banded = image_error_sums(&film, band_rows, Some(&mut layer)).estimate(pixels);
-                let alone = image_error_sums(&film, band_rows, None).estimate(pixels);
+                let (banded, image) = image_error_sums(&film, band_rows, Some(&mut layer));
+                let banded = banded.estimate(pixels);
+                assert_eq!(image, film.to_image().pixels, "{band_rows} rows");
+                let alone = image_error_sums(&film, band_rows, None).0.estimate(pixels);
                 assert_eq!(banded, alone, "{band_rows} rows");
                 // The same sums, added in another order.
                 let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-12 * b.abs();

@@ -55,7 +55,7 @@ pub fn run(args: &DiffArgs) -> Result<(), CliError> {
             pixels: e.iter().map(|&v| [v; 3]).collect(),
         };
         let meta = ImageMetadata::default().with("metric", format!("{:?}", args.metric));
-        write_exr(out, &img, &[], &meta).map_err(CliError::runtime)?;
+        write_exr(out, &img, None, &meta).map_err(CliError::runtime)?;
     }
     Ok(())
 }

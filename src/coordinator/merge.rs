@@ -3,6 +3,54 @@
 
 use crate::film::{FilmData, VALUES_PER_PIXEL};
 use crate::shm::{NodeView, ReadError, SnapshotMeta};
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+
+/// Fewest values one merge thread takes: below this, starting a thread costs more than it saves.
+const MIN_CHUNK: usize = 1 << 18;
+
+/// `f` over matching chunks of `out` and `words`, a contiguous run per core (at 4K a node's
+/// snapshot is 75 M values: a fifth of a second on one core, at every render's end). Returns
+/// how many values it covered.
+fn over_chunks<T: Send, W: Sync>(
+    out: &mut [T],
+    words: &[W],
+    f: impl Fn(&mut [T], &[W]) + Sync,
+) -> usize {
+    let n = out.len().min(words.len());
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let chunk = n.div_ceil(threads).max(MIN_CHUNK);
+    let f = &f;
+    std::thread::scope(|scope| {
+        let mut pieces = out[..n].chunks_mut(chunk).zip(words[..n].chunks(chunk));
+        // The first piece on this thread.
+        let first = pieces.next();
+        for (o, w) in pieces {
+            scope.spawn(move || f(o, w));
+        }
+        if let Some((o, w)) = first {
+            f(o, w);
+        }
+    });
+    n
+}
+
+fn bits_to_f64(out: &mut [f64], words: &[AtomicU32]) {
+    for (o, w) in out.iter_mut().zip(words) {
+        *o = f32::from_bits(w.load(Relaxed)) as f64;
+    }
+}
+
+fn bits_to_f32(out: &mut [f32], words: &[AtomicU32]) {
+    for (o, w) in out.iter_mut().zip(words) {
+        *o = f32::from_bits(w.load(Relaxed));
+    }
+}
+
+fn add_f32(acc: &mut [f64], values: &[f32]) {
+    for (a, &v) in acc.iter_mut().zip(values) {
+        *a += v as f64;
+    }
+}
 
 /// The latest snapshot of each node segment folded into one film, with their metadata.
 #[derive(Clone, Debug)]
@@ -78,14 +126,16 @@ impl Merger {
             {
                 continue;
             }
+            // Sizes match, so the film and the staging buffer hold a snapshot's values.
             let read = if parts.is_empty() {
-                view.read_snapshot_f64(&mut film.values)
+                view.read_snapshot_by(|words| over_chunks(&mut film.values, words, bits_to_f64))
             } else {
-                view.read_snapshot(&mut self.staging).inspect(|_| {
-                    for (acc, &v) in film.values.iter_mut().zip(&self.staging) {
-                        *acc += v as f64;
-                    }
-                })
+                self.staging.resize(film.values.len(), 0.0);
+                let staging = &mut self.staging;
+                view.read_snapshot_by(|words| over_chunks(staging, words, bits_to_f32))
+                    .inspect(|_| {
+                        over_chunks(&mut film.values, &self.staging, add_f32);
+                    })
             };
             match read {
                 Ok(meta) => parts.push((segment, meta)),
@@ -116,5 +166,69 @@ impl Merger {
     /// Takes the result of the last merge out.
     pub fn into_latest(self) -> Option<Merged> {
         self.merged
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shm::{CPU_BITMAP_WORDS, NodeLayout, NodeSegment, RunId, unlink_run};
+
+    /// Unlinks the run's segments however the test ends.
+    struct Cleanup(RunId);
+
+    impl Drop for Cleanup {
+        fn drop(&mut self) {
+            let _ = unlink_run(self.0);
+        }
+    }
+
+    #[test]
+    fn snapshots_larger_than_a_thread_share_merge_to_the_exact_sum_of_every_node() {
+        // 301 × 201 × 9 values: a chunk per core on two or more cores, the last one shorter.
+        let (width, height) = (301u32, 201u32);
+        let values = width as usize * height as usize * VALUES_PER_PIXEL;
+        assert!(values > 2 * MIN_CHUNK && !values.is_multiple_of(2));
+        let run = RunId::random().unwrap();
+        let _cleanup = Cleanup(run);
+        let layout = NodeLayout {
+            width,
+            height,
+            values_per_pixel: VALUES_PER_PIXEL as u32,
+            cpus: [0; CPU_BITMAP_WORDS],
+            groups: 1,
+            threads_per_group: 1,
+        };
+        let node_values = |node: u32| -> Vec<f32> {
+            (0..values)
+                .map(|i| ((i as u64 * 2_654_435_761 + node as u64 * 97) % 1_000_003) as f32 * 0.25)
+                .collect()
+        };
+        let segments: Vec<NodeSegment> = (0..3)
+            .map(|node| {
+                let segment = NodeSegment::create(run, node, layout.clone()).unwrap();
+                let meta = SnapshotMeta {
+                    phases: 1 + node as u64,
+                    ..SnapshotMeta::default()
+                };
+                segment.publish(&node_values(node), &meta).unwrap();
+                segment
+            })
+            .collect();
+        let views: Vec<NodeView> = (0..3).map(|n| NodeView::attach(run, n).unwrap()).collect();
+        let listed: Vec<(u32, &NodeView)> = views.iter().zip(0..).map(|(v, n)| (n, v)).collect();
+        let mut merger = Merger::default();
+        // Twice: the second merge reuses the film and staging buffer of the first.
+        for _ in 0..2 {
+            let (merged, errors) = merger.merge(width, height, &listed);
+            assert!(errors.is_empty());
+            assert_eq!(merged.phases(), 1 + 2 + 3);
+            let all: Vec<Vec<f32>> = (0..3).map(node_values).collect();
+            for (i, &v) in merged.film.values.iter().enumerate() {
+                let expected: f64 = all.iter().map(|a| a[i] as f64).sum();
+                assert_eq!(v, expected, "value {i}");
+            }
+        }
+        drop(segments);
     }
 }

@@ -2,10 +2,10 @@
 //! and the exposed PNG preview beside it, atomically, with a fallback so a finished render is
 //! never lost; and the live preview rewritten while a render runs.
 
-use crate::accuracy::per_pixel_estimated_error;
+use crate::accuracy::{FinalFigures, final_figures};
 use crate::film::{
-    ChosenExposure, ERROR_CHANNEL, Exposure, FilmData, ImageError, ImageMetadata, RgbImage,
-    write_exr, write_png,
+    ChosenExposure, ERROR_CHANNEL, Exposure, FilmData, ImageError, ImageMetadata, write_exr,
+    write_png,
 };
 use std::path::{Path, PathBuf};
 
@@ -33,40 +33,24 @@ pub fn write_result(
     metadata: &ImageMetadata,
     preview: Option<Exposure>,
 ) -> Result<Written, ImageError> {
-    write_with_layer(
-        out,
-        &data.to_image(),
-        per_pixel_estimated_error(data),
-        metadata,
-        preview,
-    )
+    write_final_figures(out, &final_figures(data), metadata, preview)
 }
 
-/// [`write_result`] with the EXR's error layer already computed (a render's end computes it
-/// with the image's estimate in one pass: [`crate::accuracy::estimate_error_with_layer`]).
-pub fn write_result_with_layer(
+/// [`write_result`] from a render's final figures (the image and its error layer, computed
+/// with the image's estimate in one pass: [`crate::accuracy::final_figures`]).
+pub fn write_final_figures(
     out: &Path,
-    data: &FilmData,
-    error_layer: Vec<f32>,
+    figures: &FinalFigures,
     metadata: &ImageMetadata,
     preview: Option<Exposure>,
 ) -> Result<Written, ImageError> {
-    write_with_layer(out, &data.to_image(), error_layer, metadata, preview)
-}
-
-fn write_with_layer(
-    out: &Path,
-    image: &RgbImage,
-    error_layer: Vec<f32>,
-    metadata: &ImageMetadata,
-    preview: Option<Exposure>,
-) -> Result<Written, ImageError> {
-    let extra = [(ERROR_CHANNEL, error_layer)];
+    let image = &figures.image;
+    let extra = Some((ERROR_CHANNEL, figures.layer.as_slice()));
     // The preview is encoded beside the EXR on a second thread: at 4K each takes about a
     // second, and a render's end waits for both.
     let (exr, png) = std::thread::scope(|scope| {
         let png = preview.map(|e| scope.spawn(move || write_png(&preview_path(out), image, e)));
-        let exr = write_exr(out, image, &extra, metadata);
+        let exr = write_exr(out, image, extra, metadata);
         (exr, png.and_then(|h| h.join().ok()))
     });
     match exr {
@@ -79,7 +63,7 @@ fn write_with_layer(
         Err(first) => {
             let fallback =
                 std::env::temp_dir().join(format!("imphoton-rescued-{}.exr", std::process::id()));
-            write_exr(&fallback, image, &extra, metadata)?;
+            write_exr(&fallback, image, extra, metadata)?;
             Ok(Written {
                 exr: fallback,
                 rescued_from: Some((out.to_path_buf(), first.to_string())),

@@ -5,11 +5,11 @@
 
 use super::checkpoint::{Checkpoint, Continuation, Digest};
 use super::merge::{Merged, Merger};
-use super::output::{Written, write_preview, write_result_with_layer};
+use super::output::{Written, write_final_figures, write_preview};
 use super::topology::NodePlan;
 use crate::accuracy::{
-    ConvergenceFit, ErrorEstimate, Metric, error_bound, estimate_error_sampled,
-    estimate_error_with_layer, image_error,
+    ConvergenceFit, ErrorEstimate, Metric, error_bound, estimate_error_sampled, final_figures,
+    image_error,
 };
 use crate::film::{Exposure, ImageMetadata};
 use crate::runtime::{JobDescription, SignalWatcher};
@@ -505,7 +505,11 @@ fn drive(
                 })
                 .collect();
             let fresh = published != last_published || merger.latest().is_none();
-            if width > 0 && (fresh || finished) {
+            // Once the stop is out, every worker's next snapshot is its last: a merge of some
+            // of them would be redone at once (a third of a second at 4K, on the cores the
+            // others still copy their final snapshots with).
+            let awaiting_final = stop_sent && !finished;
+            if width > 0 && (fresh || finished) && !awaiting_final {
                 last_published = published;
                 let t = Instant::now();
                 let (m, _errors) = merger.merge(width, height, &views);
@@ -532,9 +536,9 @@ fn drive(
                 && m.has_this_run()
             {
                 last_write = Instant::now();
-                let (error, layer) = estimate_error_with_layer(&m.film);
-                let meta = metadata_for(req, m, start, &error);
-                let _ = write_result_with_layer(&req.out, &m.film, layer, &meta, None);
+                let figures = final_figures(&m.film);
+                let meta = metadata_for(req, m, start, &figures.estimate);
+                let _ = write_final_figures(&req.out, &figures, &meta, None);
             }
             if let (Some(every), Some(exposure), Some(m)) =
                 (req.preview_every, req.preview, merger.latest())
@@ -572,12 +576,12 @@ fn drive(
         .as_ref()
         .is_some_and(|d| !save_checkpoint(req, d, &merged, &tracker, start));
     // The final figures over every pixel, not a sample, with the EXR's error layer.
-    let (final_error, error_layer) = estimate_error_with_layer(&merged.film);
+    let figures = final_figures(&merged.film);
+    let final_error = figures.estimate;
     tracker.record(&merged, total_seconds(req, start), final_error);
-    let written = write_result_with_layer(
+    let written = write_final_figures(
         &req.out,
-        &merged.film,
-        error_layer,
+        &figures,
         &metadata_for(req, &merged, start, &final_error),
         req.preview,
     )

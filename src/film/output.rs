@@ -6,8 +6,8 @@ use super::LUMINANCE_CHANNEL;
 use super::exposure::{ChosenExposure, Exposure, choose_exposure, exposed_srgb8};
 use crate::spectral::{CIE_Y_INTEGRAL, LUMINOUS_EFFICACY, luminance_of_rgb};
 use exr::prelude::{
-    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image, Layer, LayerAttributes,
-    SmallVec, Text, WritableImage,
+    AttributeValue, Encoding, Image, Layer, LayerAttributes, SpecificChannels, Text, Vec2,
+    WritableImage,
 };
 use image::ImageEncoder;
 use std::fmt;
@@ -122,38 +122,15 @@ fn ascii(text: &str) -> Text {
 }
 
 /// Writes `image` as a single-part EXR (channels R, G, B, and Y = luminance in cd/m² for
-/// radiance in W·m⁻²·sr⁻¹·nm⁻¹) plus `extra` channels, atomically (temp file + rename).
+/// radiance in W·m⁻²·sr⁻¹·nm⁻¹) plus the `extra` channel when it has a value per pixel,
+/// atomically (temp file + rename).
 pub fn write_exr(
     path: &Path,
     image: &RgbImage,
-    extra: &[(&str, Vec<f32>)],
+    extra: Option<(&str, &[f32])>,
     metadata: &ImageMetadata,
 ) -> Result<(), ImageError> {
-    let n = image.pixels.len();
-    let plane = |c: usize| image.pixels.iter().map(|p| p[c]).collect::<Vec<f32>>();
-    let to_cd_m2 = LUMINOUS_EFFICACY * CIE_Y_INTEGRAL;
-    let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
-    channels.push(AnyChannel::new("R", FlatSamples::F32(plane(0))));
-    channels.push(AnyChannel::new("G", FlatSamples::F32(plane(1))));
-    channels.push(AnyChannel::new("B", FlatSamples::F32(plane(2))));
-    channels.push(AnyChannel::new(
-        LUMINANCE_CHANNEL,
-        FlatSamples::F32(
-            image
-                .pixels
-                .iter()
-                .map(|&p| luminance_of_rgb(p) * to_cd_m2)
-                .collect(),
-        ),
-    ));
-    for (name, values) in extra {
-        if values.len() == n {
-            channels.push(AnyChannel::new(
-                ascii(name),
-                FlatSamples::F32(values.clone()),
-            ));
-        }
-    }
+    let size = (image.width as usize, image.height as usize);
     let mut attributes = LayerAttributes::named("");
     attributes.layer_name = None;
     attributes.software_name = Some(Text::from("imphoton"));
@@ -163,22 +140,51 @@ pub fn write_exr(
             AttributeValue::Text(ascii(value)),
         );
     }
-    let layer = Layer::new(
-        (image.width as usize, image.height as usize),
-        attributes,
-        Encoding::FAST_LOSSLESS,
-        AnyChannels::sort(channels),
-    );
+    let to_cd_m2 = LUMINOUS_EFFICACY * CIE_Y_INTEGRAL;
+    let pixels = &image.pixels;
+    // Channels are read from the image per pixel as the blocks are built: at 4K, planes
+    // copied out first were 130 MB of fresh memory and a fifth of a second.
+    let rgb_y = move |at: Vec2<usize>| {
+        let p = pixels[at.y() * size.0 + at.x()];
+        (p[0], p[1], p[2], luminance_of_rgb(p) * to_cd_m2)
+    };
+    let rgb_y_channels = || {
+        SpecificChannels::build()
+            .with_channel("R")
+            .with_channel("G")
+            .with_channel("B")
+            .with_channel(LUMINANCE_CHANNEL)
+    };
     write_atomically(path, |tmp| {
         // Blocks are compressed on all cores (exr's `rayon` feature): at 4K the single-threaded
         // write was a second of every render's end.
-        Image::from_layer(layer)
+        let written = match extra.filter(|(_, values)| values.len() == pixels.len()) {
+            None => Image::from_layer(Layer::new(
+                size,
+                attributes,
+                Encoding::FAST_LOSSLESS,
+                rgb_y_channels().with_pixel_fn(rgb_y),
+            ))
             .write()
-            .to_file(tmp)
-            .map_err(|e| ImageError::Exr {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })
+            .to_file(tmp),
+            Some((name, values)) => Image::from_layer(Layer::new(
+                size,
+                attributes,
+                Encoding::FAST_LOSSLESS,
+                rgb_y_channels()
+                    .with_channel(ascii(name))
+                    .with_pixel_fn(move |at: Vec2<usize>| {
+                        let (r, g, b, y) = rgb_y(at);
+                        (r, g, b, y, values[at.y() * size.0 + at.x()])
+                    }),
+            ))
+            .write()
+            .to_file(tmp),
+        };
+        written.map_err(|e| ImageError::Exr {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
     })
 }
 
@@ -330,7 +336,7 @@ mod tests {
         let meta = ImageMetadata::default()
             .with("scene", "cornell-box")
             .with("spp", 16);
-        write_exr(&path, &image, &[("error.rel", vec![0.5; 15])], &meta).unwrap();
+        write_exr(&path, &image, Some(("error.rel", &[0.5; 15])), &meta).unwrap();
         let back = read_exr_rgb(&path).unwrap();
         std::fs::remove_file(&path).unwrap();
         assert_eq!(back, image);
@@ -348,7 +354,7 @@ mod tests {
         write_exr(
             &path,
             &image,
-            &[("error.relative", error.clone())],
+            Some(("error.relative", &error)),
             &ImageMetadata::default(),
         )
         .unwrap();

@@ -102,12 +102,6 @@ pub enum ReadError {
         call: &'static str,
         errno: Errno,
     },
-    /// The caller's buffer does not hold exactly one snapshot.
-    WrongBuffer {
-        segment: String,
-        expected: usize,
-        found: usize,
-    },
 }
 
 /// Publishing a snapshot (`NodeSegment::publish`, `NodeSegment::publish_with`) failed; the
@@ -267,14 +261,6 @@ impl fmt::Display for ReadError {
             Self::Corrupt { segment, detail } => {
                 write!(f, "shared-memory segment {segment} is corrupt: {detail}")
             }
-            Self::WrongBuffer {
-                segment,
-                expected,
-                found,
-            } => write!(
-                f,
-                "snapshot of shared-memory segment {segment} has {expected} values, the buffer {found}"
-            ),
             Self::Os {
                 segment,
                 call,

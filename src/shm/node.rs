@@ -729,23 +729,16 @@ impl NodeView {
         Ok(meta)
     }
 
-    /// Like [`NodeView::read_snapshot`], but converts straight into `out` (which must hold
-    /// exactly [`NodeView::values_len`] values) as f64: one pass instead of a copy and a
-    /// conversion. On error `out` holds garbage.
-    pub fn read_snapshot_f64(&self, out: &mut [f64]) -> Result<SnapshotMeta, ReadError> {
-        if out.len() != self.geometry.values {
-            return Err(ReadError::WrongBuffer {
-                segment: self.name().to_string(),
-                expected: self.geometry.values,
-                found: out.len(),
-            });
-        }
-        self.read_with(|words| {
-            for (o, w) in out.iter_mut().zip(words) {
-                *o = f32::from_bits(w.load(Relaxed)) as f64;
-            }
-            words.len().min(out.len())
-        })
+    /// The latest snapshot through the caller's `copy`, which gets the buffer's words (f32
+    /// bits; it may split them over threads), copies them out with relaxed loads and returns
+    /// how many it copied. `copy` is called again whenever the writer overwrote the buffer
+    /// meanwhile, so it must overwrite its output, never add to it; a snapshot is only
+    /// returned when `copy` covered all [`NodeView::values_len`] words.
+    pub fn read_snapshot_by(
+        &self,
+        copy: impl FnMut(&[AtomicU32]) -> usize,
+    ) -> Result<SnapshotMeta, ReadError> {
+        self.read_with(copy)
     }
 
     /// The seqlock read: `copy` copies the latest buffer's words and returns how many it
