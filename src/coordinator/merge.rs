@@ -2,37 +2,9 @@
 //! (films add: every estimate is independent of every other process's).
 
 use crate::film::{FilmData, VALUES_PER_PIXEL};
+use crate::runtime::over_chunks;
 use crate::shm::{NodeView, ReadError, SnapshotMeta};
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
-
-/// Fewest values one merge thread takes: below this, starting a thread costs more than it saves.
-const MIN_CHUNK: usize = 1 << 18;
-
-/// `f` over matching chunks of `out` and `words`, a contiguous run per core (at 4K a node's
-/// snapshot is 75 M values: a fifth of a second on one core, at every render's end). Returns
-/// how many values it covered.
-fn over_chunks<T: Send, W: Sync>(
-    out: &mut [T],
-    words: &[W],
-    f: impl Fn(&mut [T], &[W]) + Sync,
-) -> usize {
-    let n = out.len().min(words.len());
-    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
-    let chunk = n.div_ceil(threads).max(MIN_CHUNK);
-    let f = &f;
-    std::thread::scope(|scope| {
-        let mut pieces = out[..n].chunks_mut(chunk).zip(words[..n].chunks(chunk));
-        // The first piece on this thread.
-        let first = pieces.next();
-        for (o, w) in pieces {
-            scope.spawn(move || f(o, w));
-        }
-        if let Some((o, w)) = first {
-            f(o, w);
-        }
-    });
-    n
-}
 
 fn bits_to_f64(out: &mut [f64], words: &[AtomicU32]) {
     for (o, w) in out.iter_mut().zip(words) {
@@ -188,7 +160,7 @@ mod tests {
         // 301 × 201 × 9 values: a chunk per core on two or more cores, the last one shorter.
         let (width, height) = (301u32, 201u32);
         let values = width as usize * height as usize * VALUES_PER_PIXEL;
-        assert!(values > 2 * MIN_CHUNK && !values.is_multiple_of(2));
+        assert!(values > 2 * crate::runtime::MIN_CHUNK && !values.is_multiple_of(2));
         let run = RunId::random().unwrap();
         let _cleanup = Cleanup(run);
         let layout = NodeLayout {

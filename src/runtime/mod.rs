@@ -5,6 +5,7 @@
 mod affinity;
 mod barrier;
 mod batches;
+mod chunks;
 mod imphoton_render;
 mod job;
 mod path_render;
@@ -12,6 +13,7 @@ mod signals;
 mod worker;
 
 pub use affinity::{Affinity, ProcessBinding, bind_process};
+pub use chunks::{MIN_CHUNK, over_chunks};
 pub use job::{JOB_VERSION, JobDescription, JobError, MethodJob, SceneRef, default_layout};
 pub use signals::SignalWatcher;
 pub use worker::{WorkerError, WorkerOptions, WorkerReport, run_worker};
