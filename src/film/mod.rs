@@ -32,7 +32,7 @@ pub const LUMINANCE_CHANNEL: &str = "Y";
 pub const ERROR_CHANNEL: &str = "error.relative";
 
 use crate::util::AtomicF64;
-use std::sync::atomic::{AtomicU64, Ordering, fence};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering, fence};
 
 /// Values stored per pixel: Σ R, Σ G, Σ B, Σ R², Σ G², Σ B², count, Σ δ, Σ δ², where δ is
 /// an estimate's `radius_delta`.
@@ -193,6 +193,22 @@ impl Film {
         first_row: u32,
         convert: impl Fn(f64) -> T,
     ) {
+        self.copy_tile_rows(tile, first_row, |dst, row| {
+            for (o, v) in out[dst..dst + row.len()].iter_mut().zip(row) {
+                *o = convert(v.load());
+            }
+        });
+    }
+
+    /// Tile `tile` as of one instant, row by row: `copy_row(dst, values)` gets each row's
+    /// accumulators and where they go in a band starting at row `first_row`. A row may be
+    /// copied again when a writer changed the tile meanwhile, so `copy_row` must overwrite.
+    fn copy_tile_rows(
+        &self,
+        tile: usize,
+        first_row: u32,
+        mut copy_row: impl FnMut(usize, &[AtomicF64]),
+    ) {
         let seq = &self.tile_seq[tile];
         let rect = self.tile_rect(tile);
         loop {
@@ -205,12 +221,7 @@ impl Film {
                 let src = (y * self.width + rect.x0) as usize * VALUES_PER_PIXEL;
                 let dst = ((y - first_row) * self.width + rect.x0) as usize * VALUES_PER_PIXEL;
                 let len = (rect.x1 - rect.x0) as usize * VALUES_PER_PIXEL;
-                for (o, v) in out[dst..dst + len]
-                    .iter_mut()
-                    .zip(&self.values[src..src + len])
-                {
-                    *o = convert(v.load());
-                }
+                copy_row(dst, &self.values[src..src + len]);
             }
             fence(Ordering::Acquire);
             if seq.load(Ordering::Relaxed) == before {
@@ -276,6 +287,24 @@ impl Film {
                 v as f32
             });
         }
+    }
+
+    /// Band `ty` of [`Self::snapshot_f32_bands`] stored straight into `words` as f32 bits
+    /// (relaxed stores: a shared-memory snapshot buffer), without a scratch copy: at 4K the
+    /// final snapshot is 600 MB read and 300 MB written on the worker's cores. Returns false,
+    /// storing nothing, when `words` is not the band's length.
+    pub fn snapshot_f32_tile_row_into(&self, ty: u32, words: &[AtomicU32]) -> bool {
+        if words.len() != self.tile_row_len(ty) {
+            return false;
+        }
+        for tx in 0..self.tiles_x {
+            self.copy_tile_rows((ty * self.tiles_x + tx) as usize, ty * TILE, |dst, row| {
+                for (w, v) in words[dst..dst + row.len()].iter().zip(row) {
+                    w.store((v.load() as f32).to_bits(), Ordering::Relaxed);
+                }
+            });
+        }
+        true
     }
 
     /// Adds previously accumulated data (resuming from a checkpoint).
@@ -420,6 +449,34 @@ mod tests {
         // Sample variance of {0.5, 1.5, 2, 4}: mean 2, Σ(x−2)² = 6.5, /3.
         assert!((merged.estimate_variance(1)[0] - 6.5 / 3.0).abs() < 1e-12);
         assert!(merged.merge(&FilmData::new(3, 1)).is_err());
+    }
+
+    #[test]
+    fn bands_stored_in_place_equal_the_copied_bands_and_a_wrong_length_stores_nothing() {
+        // 70 × 40: two tile rows (the second short) of three tiles (the last narrow).
+        let film = Film::new(70, 40);
+        for tile in 0..film.tile_count() {
+            film.write_tile(tile, |w| {
+                for (x, y) in w.rect().pixels() {
+                    w.add(x, y, [x as f32, y as f32, 0.5], 0.25 * x as f32);
+                }
+            });
+        }
+        let mut band = Vec::new();
+        for ty in 0..film.tile_rows() {
+            film.snapshot_f32_tile_row(ty, &mut band);
+            let words: Vec<AtomicU32> = (0..band.len()).map(|_| AtomicU32::new(7)).collect();
+            assert!(film.snapshot_f32_tile_row_into(ty, &words));
+            let stored: Vec<f32> = words
+                .iter()
+                .map(|w| f32::from_bits(w.load(Ordering::Relaxed)))
+                .collect();
+            assert_eq!(stored, band, "tile row {ty}");
+            let short = &words[1..];
+            short[0].store(7, Ordering::Relaxed);
+            assert!(!film.snapshot_f32_tile_row_into(ty, short));
+            assert_eq!(short[0].load(Ordering::Relaxed), 7);
+        }
     }
 
     #[test]

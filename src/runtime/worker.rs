@@ -258,9 +258,10 @@ pub fn run_worker(opts: &WorkerOptions) -> Result<WorkerReport, WorkerError> {
             // 4K one thread took a third of a second of the render's end.
             let copy_threads = if force { threads } else { 1 };
             let published = segment.publish_with(&meta, |writer| {
-                writer.push_bands(&band_lens, copy_threads, |ty, band_writer, band| {
-                    film.snapshot_f32_tile_row(ty as u32, band);
-                    band_writer.push(band);
+                writer.push_bands(&band_lens, copy_threads, |ty, band_writer, _| {
+                    // A band of the wrong length is refused and spoils the snapshot.
+                    band_writer
+                        .fill_rest(|words| film.snapshot_f32_tile_row_into(ty as u32, words));
                 })
             });
             if published.is_ok() {

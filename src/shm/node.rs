@@ -486,6 +486,20 @@ impl SnapshotWriter<'_> {
         }
     }
 
+    /// Hands the words still to push to `fill`, which stores every one of them (f32 bits,
+    /// relaxed) and returns true, and counts them pushed: the writer of a band that converts
+    /// straight into the buffer instead of pushing a copy. A `fill` that returns false spoils
+    /// the snapshot (it is not published).
+    pub fn fill_rest(&mut self, fill: impl FnOnce(&[AtomicU32]) -> bool) {
+        let start = self.offered.min(self.words.len());
+        let rest = &self.words[start..];
+        self.offered = if fill(rest) {
+            self.offered.saturating_add(rest.len())
+        } else {
+            usize::MAX
+        };
+    }
+
     /// Values still to push before the snapshot is complete.
     pub fn remaining(&self) -> usize {
         self.words.len().saturating_sub(self.offered)
@@ -1109,6 +1123,41 @@ mod tests {
         );
         let mut out = Vec::new();
         assert_eq!(view.read_snapshot(&mut out).unwrap().phases, 8);
+    }
+
+    #[test]
+    fn bands_filled_in_place_land_in_order_and_a_refused_band_spoils_the_snapshot() {
+        let guard = RunGuard::new();
+        let writer = NodeSegment::create(guard.run, 0, layout(5, 3, 1)).unwrap();
+        let view = NodeView::attach(guard.run, 0).unwrap();
+        let lens = [4, 1, 6, 4];
+        let starts = [0, 4, 5, 11];
+        let fill = |k: usize, words: &[AtomicU32]| {
+            for (j, w) in words.iter().enumerate() {
+                w.store(((starts[k] + j) as f32).to_bits(), Relaxed);
+            }
+            words.len() == lens[k]
+        };
+        writer
+            .publish_with(&meta(3), |w| {
+                w.push_bands(&lens, 2, |k, band, _| {
+                    band.fill_rest(|words| fill(k, words))
+                });
+            })
+            .unwrap();
+        let mut out = Vec::new();
+        view.read_snapshot(&mut out).unwrap();
+        assert_eq!(out, (0..15).map(|v| v as f32).collect::<Vec<_>>());
+        let refused = writer.publish_with(&meta(4), |w| {
+            w.push_bands(&lens, 2, |k, band, _| {
+                band.fill_rest(|words| k != 1 && fill(k, words))
+            });
+        });
+        assert!(
+            matches!(refused, Err(PublishError::LengthMismatch { .. })),
+            "{refused:?}"
+        );
+        assert_eq!(view.read_snapshot(&mut out).unwrap().phases, 3);
     }
 
     #[test]
