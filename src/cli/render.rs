@@ -517,12 +517,16 @@ pub(super) fn finish_with(
     } else {
         String::new()
     };
-    // Level 3 with nodes part-way through their phases: say what the merged image holds.
+    // Level 3 with nodes part-way through their phases (each renders the whole image, from
+    // its own tile k/N of the way round): say first what the merged image holds.
     let fewest = outcome.status.error.min_count;
-    let per_pixel = if fewest.is_finite() && fewest as u64 != phases {
-        format!(" (every pixel has {} or more estimates)", fewest as u64)
+    let held = if fewest.is_finite() && fewest as u64 > outcome.merged.phases() {
+        format!(
+            "every pixel has {} or more estimates ({} complete phases{in_all}; the nodes' part phases cover the rest)",
+            fewest as u64, phases
+        )
     } else {
-        String::new()
+        format!("{phases} {}{in_all}", plural(phases, "phase", "phases"))
     };
     let camera = request
         .metadata
@@ -534,8 +538,9 @@ pub(super) fn finish_with(
         format!(", PNG preview at {}", e.describe())
     });
     say!(
-        "rendered {w}×{h}: {phases} phases{in_all}{per_pixel} over {} process(es) in {}, {}rays ({}rays/s), {}{camera} → {}{preview}",
+        "rendered {w}×{h}: {held} over {} {} in {}, {}rays ({}rays/s), {}{camera} → {}{preview}",
         request.job.nodes,
+        plural(request.job.nodes as u64, "process", "processes"),
         format_duration(secs),
         si(rays as f64),
         si(rays as f64 / secs.max(1e-9)),
@@ -579,4 +584,8 @@ pub(super) fn finish_with(
         );
     }
     Ok(())
+}
+
+fn plural<'a>(n: u64, one: &'a str, many: &'a str) -> &'a str {
+    if n == 1 { one } else { many }
 }
