@@ -182,10 +182,10 @@ fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
 
 /// Rows a band of the full-image error pass covers. Each band recomputes its halo of relative
 /// noise (a row each side: the pooled noise reads the neighbours' relative noise; the means
-/// they read are computed once for the image), about 3 % extra at 64 rows, and keeps its
-/// scratch in cache: the
-/// image-sized fields it replaces cost 60 B per pixel (half a gigabyte at 4K) and most of the
-/// 1.8 s a 4K render's end took to estimate its error.
+/// they read are computed once, as the image the render writes anyway), about 3 % extra at
+/// 64 rows, and keeps its scratch in cache: the image-sized fields it replaces cost 60 B per
+/// pixel (half a gigabyte at 4K) and most of the 1.8 s a 4K render's end took to estimate its
+/// error.
 const BAND_ROWS: usize = 64;
 
 /// What an image's error estimate is made of: the mean over pixels and channels (which sets ε),
@@ -469,12 +469,6 @@ pub fn final_figures(data: &FilmData) -> FinalFigures {
     }
 }
 
-/// [`final_figures`] without the image.
-pub fn estimate_error_with_layer(data: &FilmData) -> (ErrorEstimate, Vec<f32>) {
-    let figures = final_figures(data);
-    (figures.estimate, figures.layer)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -486,7 +480,12 @@ mod tests {
             [(37, 23, 3, false), (37, 23, 4, true), (400, 400, 5, true)]
         {
             let film = random_film(width, height, seed, sparse);
-            let (estimate, layer) = estimate_error_with_layer(&film);
+            let FinalFigures {
+                estimate,
+                layer,
+                image,
+            } = final_figures(&film);
+            assert_eq!(image, film.to_image());
             let alone = estimate_error(&film);
             // The same sums, added in another order.
             let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-12 * b.abs();

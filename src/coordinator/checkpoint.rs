@@ -10,7 +10,6 @@ use crate::runtime::{JobDescription, MethodJob};
 use crate::shm::{ControlView, NodeView, RunId, SnapshotMeta, list_runs};
 use crate::util::hash_u64s;
 use std::fmt;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: [u8; 8] = *b"IMPHCKPT";
@@ -250,18 +249,100 @@ impl Continuation {
     }
 }
 
+/// A checkpoint as it is written: [`Checkpoint`]'s fields in its order, the image-sized ones
+/// borrowed. bincode encodes `&T` as `T`, `&str` as `String` and `&[T]` as `Vec<T>`, so the
+/// bytes are those of the owned checkpoint (test
+/// `a_borrowed_checkpoint_writes_the_bytes_of_the_owned_one`), and writing one copies no film
+/// (600 MB at 4K: a clone and an encoded copy were a second of every 4K render's end).
+#[derive(serde::Serialize)]
+pub struct CheckpointView<'a> {
+    magic: [u8; 8],
+    version: u32,
+    id: u64,
+    digest: u64,
+    digest_of: &'a str,
+    run: String,
+    film: &'a FilmData,
+    work: Work,
+    earlier: Option<&'a Earlier>,
+    next_first_phase: u64,
+    resumes: u32,
+    history: &'a [(f64, f64)],
+    job: &'a JobDescription,
+}
+
+impl CheckpointView<'_> {
+    /// Writes atomically: a temp file beside `path`, encoded straight into it, flushed to
+    /// disk, renamed over it.
+    pub fn write(&self, path: &Path) -> Result<(), CheckpointError> {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+        remove_stale_temps(path, &name);
+        let io = |error| CheckpointError::Io {
+            path: path.to_path_buf(),
+            error,
+        };
+        let result = (|| {
+            let mut file = std::io::BufWriter::with_capacity(
+                1 << 20,
+                std::fs::File::create(&tmp).map_err(io)?,
+            );
+            bincode::serde::encode_into_std_write(self, &mut file, bincode::config::standard())
+                .map_err(|e| match e {
+                    bincode::error::EncodeError::Io { inner, .. } => io(inner),
+                    e => CheckpointError::Format {
+                        path: path.to_path_buf(),
+                        detail: e.to_string(),
+                    },
+                })?;
+            let file = file.into_inner().map_err(|e| io(e.into_error()))?;
+            file.sync_all().map_err(io)?;
+            std::fs::rename(&tmp, path).map_err(io)?;
+            // Make the rename itself durable.
+            let _ = std::fs::File::open(parent_dir(path)).and_then(|d| d.sync_all());
+            Ok(())
+        })();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        result
+    }
+
+    /// The owned checkpoint (what reading the written file gives).
+    pub fn to_owned(&self) -> Checkpoint {
+        Checkpoint {
+            magic: self.magic,
+            version: self.version,
+            id: self.id,
+            digest: self.digest,
+            digest_of: self.digest_of.to_string(),
+            run: self.run.clone(),
+            film: self.film.clone(),
+            work: self.work,
+            earlier: self.earlier.cloned(),
+            next_first_phase: self.next_first_phase,
+            resumes: self.resumes,
+            history: self.history.to_vec(),
+            job: self.job.clone(),
+        }
+    }
+}
+
 impl Checkpoint {
     /// The checkpoint of `merged` (which holds `earlier`'s film as its base part, if any),
-    /// written by `run` rendering `job`.
-    pub fn compose(
-        digest: &Digest,
+    /// written by `run` rendering `job`, borrowing the films.
+    pub fn compose<'a>(
+        digest: &'a Digest,
         run: RunId,
-        job: &JobDescription,
-        merged: &Merged,
-        continued: Option<&Continuation>,
+        job: &'a JobDescription,
+        merged: &'a Merged,
+        continued: Option<&'a Continuation>,
         seconds: f64,
-        history: Vec<(f64, f64)>,
-    ) -> Self {
+        history: &'a [(f64, f64)],
+    ) -> CheckpointView<'a> {
         // Past every phase number this run could have used (node k of N takes
         // first + k, first + k + N, …; a respawned node starts its schedule again).
         let most = merged
@@ -277,54 +358,45 @@ impl Checkpoint {
             std::process::id() as u64,
             most,
         ]);
-        Self {
+        CheckpointView {
             magic: MAGIC,
             version: VERSION,
             id,
             digest: digest.value,
-            digest_of: digest.text.clone(),
+            digest_of: &digest.text,
             run: run.to_string(),
-            film: merged.film.clone(),
+            film: &merged.film,
             work: work_of(merged, seconds),
-            earlier: continued.map(|c| c.earlier.clone()),
+            earlier: continued.map(|c| &c.earlier),
             next_first_phase: job.first_phase.max(1) + (most + 1) * job.nodes.max(1) as u64,
             resumes: continued.map_or(0, |c| c.resumes),
             history,
-            job: job.clone(),
+            job,
+        }
+    }
+
+    /// This checkpoint as written.
+    fn view(&self) -> CheckpointView<'_> {
+        CheckpointView {
+            magic: self.magic,
+            version: self.version,
+            id: self.id,
+            digest: self.digest,
+            digest_of: &self.digest_of,
+            run: self.run.clone(),
+            film: &self.film,
+            work: self.work,
+            earlier: self.earlier.as_ref(),
+            next_first_phase: self.next_first_phase,
+            resumes: self.resumes,
+            history: &self.history,
+            job: &self.job,
         }
     }
 
     /// Writes atomically: a temp file beside `path`, flushed to disk, renamed over it.
     pub fn write(&self, path: &Path) -> Result<(), CheckpointError> {
-        let bytes =
-            bincode::serde::encode_to_vec(self, bincode::config::standard()).map_err(|e| {
-                CheckpointError::Format {
-                    path: path.to_path_buf(),
-                    detail: e.to_string(),
-                }
-            })?;
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-        remove_stale_temps(path, &name);
-        let result = (|| {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(&bytes)?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, path)?;
-            // Make the rename itself durable.
-            let _ = std::fs::File::open(parent_dir(path)).and_then(|d| d.sync_all());
-            Ok(())
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result.map_err(|error| CheckpointError::Io {
-            path: path.to_path_buf(),
-            error,
-        })
+        self.view().write(path)
     }
 
     /// Reads and checks a checkpoint.
@@ -558,8 +630,9 @@ pub fn fold_run(
         &merged,
         continued.as_ref(),
         seconds,
-        history,
-    );
+        &history,
+    )
+    .to_owned();
     Ok((checkpoint, merged))
 }
 
@@ -643,8 +716,24 @@ mod tests {
             &merged,
             None,
             1.5,
-            vec![(1.0, 0.5)],
+            &[(1.0, 0.5)],
         )
+        .to_owned()
+    }
+
+    #[test]
+    fn a_borrowed_checkpoint_writes_the_bytes_of_the_owned_one() {
+        let mut c = checkpoint();
+        // Every optional part present: the earlier film too.
+        c.earlier = Some(Earlier {
+            film: c.film.clone(),
+            work: c.work,
+        });
+        let config = bincode::config::standard();
+        let owned = bincode::serde::encode_to_vec(&c, config).unwrap();
+        let view = c.view();
+        assert_eq!(bincode::serde::encode_to_vec(&view, config).unwrap(), owned);
+        assert_eq!(view.to_owned(), c);
     }
 
     #[test]

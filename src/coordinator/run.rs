@@ -529,7 +529,7 @@ fn drive(
                 && m.has_this_run()
             {
                 last_checkpoint = Instant::now();
-                save_checkpoint(req, digest, m, &tracker, start);
+                save_checkpoint(req, digest, m, tracker.fit.points(), start);
             }
             if let (Some(every), Some(m)) = (req.write_every, merger.latest())
                 && last_write.elapsed() >= every
@@ -572,20 +572,28 @@ fn drive(
                     .join("; "),
             )
         })?;
-    let checkpoint_failed = digest
-        .as_ref()
-        .is_some_and(|d| !save_checkpoint(req, d, &merged, &tracker, start));
-    // The final figures over every pixel, not a sample, with the EXR's error layer.
-    let figures = final_figures(&merged.film);
+    // The final checkpoint is written beside the final figures and the image: at 4K it is
+    // 600 MB whose flush to disk is mostly waiting, while the figures and the EXR keep the
+    // cores busy.
+    let history = tracker.fit.points().to_vec();
+    let (checkpoint_failed, figures, written) = std::thread::scope(|scope| {
+        let checkpoint = digest
+            .as_ref()
+            .map(|d| scope.spawn(|| !save_checkpoint(req, d, &merged, &history, start)));
+        // The final figures over every pixel, not a sample, with the EXR's error layer.
+        let figures = final_figures(&merged.film);
+        tracker.record(&merged, total_seconds(req, start), figures.estimate);
+        let written = write_final_figures(
+            &req.out,
+            &figures,
+            &metadata_for(req, &merged, start, &figures.estimate),
+            req.preview,
+        );
+        let failed = checkpoint.is_some_and(|h| h.join().unwrap_or(true));
+        (failed, figures, written)
+    });
+    let written = written.map_err(CoordinatorError::Output)?;
     let final_error = figures.estimate;
-    tracker.record(&merged, total_seconds(req, start), final_error);
-    let written = write_final_figures(
-        &req.out,
-        &figures,
-        &metadata_for(req, &merged, start, &final_error),
-        req.preview,
-    )
-    .map_err(CoordinatorError::Output)?;
     wait_for_children(&mut slots, Duration::from_secs(10));
     let mut status = status_of(&slots, Some(&merged), &tracker, start, stop_sent);
     status.error = final_error;
@@ -864,7 +872,7 @@ fn save_checkpoint(
     req: &RenderRequest,
     digest: &Digest,
     merged: &Merged,
-    tracker: &Tracker,
+    history: &[(f64, f64)],
     start: Instant,
 ) -> bool {
     let Some(path) = &req.checkpoint else {
@@ -877,7 +885,7 @@ fn save_checkpoint(
         merged,
         req.resume.as_ref(),
         total_seconds(req, start),
-        tracker.fit.points().to_vec(),
+        history,
     );
     match c.write(path) {
         Ok(()) => true,
