@@ -150,15 +150,16 @@ fn killing_one_rank_ends_the_job_and_rank_zeros_checkpoint_resumes() {
     assert!(!status.success(), "a lost rank fails the job");
     let saved = Checkpoint::read(&ckpt).expect("rank 0's checkpoint survives");
     assert!(saved.work.phases > 0);
-    // It resumes, here in one process.
-    let spp = (saved.work.phases + 32).to_string();
+    // It resumes, here in one process. The resume first folds what rank 0 rendered after its
+    // last checkpoint and before mpirun ended it (its segments outlive it): any number of
+    // phases, so the resume is asked for time, not for a phase count past the saved one.
     let resumed = Command::new(EXE)
         .args([
             "render",
             "--resolution",
             "32x32",
-            "--spp",
-            &spp,
+            "--time",
+            "1s",
             "--no-png",
             "-q",
         ])
@@ -171,7 +172,12 @@ fn killing_one_rank_ends_the_job_and_rank_zeros_checkpoint_resumes() {
         String::from_utf8_lossy(&resumed.stderr)
     );
     let done = Checkpoint::read(&ckpt).expect("resumed checkpoint");
-    assert!(done.work.phases >= saved.work.phases + 32);
+    assert!(
+        done.work.phases > saved.work.phases && done.resumes == saved.resumes + 1,
+        "{} phases after resuming {}",
+        done.work.phases,
+        saved.work.phases
+    );
     // What the killed rank left on this host is dead and collectable.
     let gc = Command::new(EXE)
         .args(["inspect", "--gc"])
