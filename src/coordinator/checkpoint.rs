@@ -271,44 +271,47 @@ pub struct CheckpointView<'a> {
     job: &'a JobDescription,
 }
 
+/// Writes `value` (a [`Checkpoint`] or its [`CheckpointView`]) atomically: a temp file beside
+/// `path`, encoded straight into it, flushed to disk, renamed over it.
+fn write_encoded(value: &impl serde::Serialize, path: &Path) -> Result<(), CheckpointError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    remove_stale_temps(path, &name);
+    let io = |error| CheckpointError::Io {
+        path: path.to_path_buf(),
+        error,
+    };
+    let result = (|| {
+        let mut file =
+            std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp).map_err(io)?);
+        bincode::serde::encode_into_std_write(value, &mut file, bincode::config::standard())
+            .map_err(|e| match e {
+                bincode::error::EncodeError::Io { inner, .. } => io(inner),
+                e => CheckpointError::Format {
+                    path: path.to_path_buf(),
+                    detail: e.to_string(),
+                },
+            })?;
+        let file = file.into_inner().map_err(|e| io(e.into_error()))?;
+        file.sync_all().map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)?;
+        // Make the rename itself durable.
+        let _ = std::fs::File::open(parent_dir(path)).and_then(|d| d.sync_all());
+        Ok(())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
 impl CheckpointView<'_> {
-    /// Writes atomically: a temp file beside `path`, encoded straight into it, flushed to
-    /// disk, renamed over it.
+    /// Writes atomically: see [`write_encoded`].
     pub fn write(&self, path: &Path) -> Result<(), CheckpointError> {
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-        remove_stale_temps(path, &name);
-        let io = |error| CheckpointError::Io {
-            path: path.to_path_buf(),
-            error,
-        };
-        let result = (|| {
-            let mut file = std::io::BufWriter::with_capacity(
-                1 << 20,
-                std::fs::File::create(&tmp).map_err(io)?,
-            );
-            bincode::serde::encode_into_std_write(self, &mut file, bincode::config::standard())
-                .map_err(|e| match e {
-                    bincode::error::EncodeError::Io { inner, .. } => io(inner),
-                    e => CheckpointError::Format {
-                        path: path.to_path_buf(),
-                        detail: e.to_string(),
-                    },
-                })?;
-            let file = file.into_inner().map_err(|e| io(e.into_error()))?;
-            file.sync_all().map_err(io)?;
-            std::fs::rename(&tmp, path).map_err(io)?;
-            // Make the rename itself durable.
-            let _ = std::fs::File::open(parent_dir(path)).and_then(|d| d.sync_all());
-            Ok(())
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result
+        write_encoded(self, path)
     }
 
     /// The owned checkpoint (what reading the written file gives).
@@ -375,28 +378,9 @@ impl Checkpoint {
         }
     }
 
-    /// This checkpoint as written.
-    fn view(&self) -> CheckpointView<'_> {
-        CheckpointView {
-            magic: self.magic,
-            version: self.version,
-            id: self.id,
-            digest: self.digest,
-            digest_of: &self.digest_of,
-            run: self.run.clone(),
-            film: &self.film,
-            work: self.work,
-            earlier: self.earlier.as_ref(),
-            next_first_phase: self.next_first_phase,
-            resumes: self.resumes,
-            history: &self.history,
-            job: &self.job,
-        }
-    }
-
-    /// Writes atomically: a temp file beside `path`, flushed to disk, renamed over it.
+    /// Writes atomically: see [`write_encoded`].
     pub fn write(&self, path: &Path) -> Result<(), CheckpointError> {
-        self.view().write(path)
+        write_encoded(self, path)
     }
 
     /// Reads and checks a checkpoint.
@@ -723,17 +707,41 @@ mod tests {
 
     #[test]
     fn a_borrowed_checkpoint_writes_the_bytes_of_the_owned_one() {
-        let mut c = checkpoint();
+        let c = checkpoint();
         // Every optional part present: the earlier film too.
-        c.earlier = Some(Earlier {
+        let continued = Continuation {
+            earlier: Earlier {
+                film: c.film.clone(),
+                work: c.work,
+            },
+            resumes: 2,
+            history: c.history.clone(),
+        };
+        let merged = Merged {
             film: c.film.clone(),
-            work: c.work,
-        });
+            parts: vec![(0, c.work.as_meta())],
+        };
+        let digest = Digest::of(&c.job).unwrap();
+        let view = Checkpoint::compose(
+            &digest,
+            RunId::random().unwrap(),
+            &c.job,
+            &merged,
+            Some(&continued),
+            2.5,
+            &continued.history,
+        );
         let config = bincode::config::standard();
-        let owned = bincode::serde::encode_to_vec(&c, config).unwrap();
-        let view = c.view();
-        assert_eq!(bincode::serde::encode_to_vec(&view, config).unwrap(), owned);
-        assert_eq!(view.to_owned(), c);
+        let borrowed = bincode::serde::encode_to_vec(&view, config).unwrap();
+        let owned = view.to_owned();
+        assert!(owned.earlier.is_some());
+        assert_eq!(
+            bincode::serde::encode_to_vec(&owned, config).unwrap(),
+            borrowed
+        );
+        let (decoded, _): (Checkpoint, usize) =
+            bincode::serde::decode_from_slice(&borrowed, config).unwrap();
+        assert_eq!(decoded, owned);
     }
 
     #[test]
