@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 
 const MAGIC: [u8; 8] = *b"IMPHCKPT";
 // 3: the job it holds names its sampler and sequence seed.
-const VERSION: u32 = 3;
+// 4: film accumulators as chunks of little-endian bytes.
+const VERSION: u32 = 4;
 /// No length inside a checkpoint may ask for more than this (an 8K film with its earlier
 /// part is under 5 GiB).
 const DECODE_LIMIT: usize = 1 << 34;
@@ -271,9 +272,47 @@ pub struct CheckpointView<'a> {
     job: &'a JobDescription,
 }
 
+/// The checkpoint a write replaced, still open: its blocks are freed when this drops (a third
+/// of a second for 600 MB on a disk mounted with `discard`), so a caller can let that happen
+/// beside other work instead of inside the rename.
+pub struct Replaced(#[allow(dead_code)] std::fs::File);
+
+/// Bytes encoded between two flushes to disk on the flushing thread.
+const FLUSH_EVERY: u64 = 64 << 20;
+
+/// A file written on one thread while another flushes what is already written to disk, so
+/// that the last flush waits for the tail only, not for the whole file (600 MB at 4K: a
+/// second of the disk's time).
+struct FlushingWriter {
+    file: std::fs::File,
+    written: u64,
+    flushed_at: u64,
+    flush: std::sync::mpsc::SyncSender<()>,
+}
+
+impl std::io::Write for FlushingWriter {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(bytes)?;
+        self.written += n as u64;
+        if self.written - self.flushed_at >= FLUSH_EVERY {
+            self.flushed_at = self.written;
+            // A flush still running covers this one's bytes soon enough: never wait for it.
+            let _ = self.flush.try_send(());
+        }
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
 /// Writes `value` (a [`Checkpoint`] or its [`CheckpointView`]) atomically: a temp file beside
-/// `path`, encoded straight into it, flushed to disk, renamed over it.
-fn write_encoded(value: &impl serde::Serialize, path: &Path) -> Result<(), CheckpointError> {
+/// `path`, encoded straight into it and flushed to disk as it grows, renamed over `path`.
+/// Returns the checkpoint it replaced, if any, still open (see [`Replaced`]).
+fn write_encoded(
+    value: &impl serde::Serialize,
+    path: &Path,
+) -> Result<Option<Replaced>, CheckpointError> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -285,22 +324,42 @@ fn write_encoded(value: &impl serde::Serialize, path: &Path) -> Result<(), Check
         error,
     };
     let result = (|| {
-        let mut file =
-            std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp).map_err(io)?);
-        bincode::serde::encode_into_std_write(value, &mut file, bincode::config::standard())
-            .map_err(|e| match e {
-                bincode::error::EncodeError::Io { inner, .. } => io(inner),
-                e => CheckpointError::Format {
-                    path: path.to_path_buf(),
-                    detail: e.to_string(),
-                },
-            })?;
-        let file = file.into_inner().map_err(|e| io(e.into_error()))?;
+        let file = std::fs::File::create(&tmp).map_err(io)?;
+        let flusher = file.try_clone().map_err(io)?;
+        let (flush, flushes) = std::sync::mpsc::sync_channel::<()>(1);
+        let encoded = std::thread::scope(|scope| {
+            scope.spawn(move || {
+                for () in flushes {
+                    let _ = flusher.sync_data();
+                }
+            });
+            let writer = FlushingWriter {
+                file,
+                written: 0,
+                flushed_at: 0,
+                flush,
+            };
+            let mut out = std::io::BufWriter::with_capacity(1 << 20, writer);
+            bincode::serde::encode_into_std_write(value, &mut out, bincode::config::standard())
+                .map_err(|e| match e {
+                    bincode::error::EncodeError::Io { inner, .. } => io(inner),
+                    e => CheckpointError::Format {
+                        path: path.to_path_buf(),
+                        detail: e.to_string(),
+                    },
+                })?;
+            // Dropping the writer ends the flushing thread's channel.
+            out.into_inner()
+                .map_err(|e| io(e.into_error()))
+                .map(|w| w.file)
+        });
+        let file = encoded?;
         file.sync_all().map_err(io)?;
+        let replaced = std::fs::File::open(path).ok().map(Replaced);
         std::fs::rename(&tmp, path).map_err(io)?;
         // Make the rename itself durable.
         let _ = std::fs::File::open(parent_dir(path)).and_then(|d| d.sync_all());
-        Ok(())
+        Ok(replaced)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -310,7 +369,7 @@ fn write_encoded(value: &impl serde::Serialize, path: &Path) -> Result<(), Check
 
 impl CheckpointView<'_> {
     /// Writes atomically: see [`write_encoded`].
-    pub fn write(&self, path: &Path) -> Result<(), CheckpointError> {
+    pub fn write(&self, path: &Path) -> Result<Option<Replaced>, CheckpointError> {
         write_encoded(self, path)
     }
 
@@ -378,9 +437,10 @@ impl Checkpoint {
         }
     }
 
-    /// Writes atomically: see [`write_encoded`].
+    /// Writes atomically: see [`write_encoded`]; the checkpoint it replaced is freed before
+    /// it returns.
     pub fn write(&self, path: &Path) -> Result<(), CheckpointError> {
-        write_encoded(self, path)
+        write_encoded(self, path).map(drop)
     }
 
     /// Reads and checks a checkpoint.

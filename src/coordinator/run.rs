@@ -3,7 +3,7 @@
 //! asynchronously, reports progress, writes the image periodically and at the end, survives
 //! lost workers, and removes the run's segments when done.
 
-use super::checkpoint::{Checkpoint, Continuation, Digest};
+use super::checkpoint::{Checkpoint, Continuation, Digest, Replaced};
 use super::merge::{Merged, Merger};
 use super::output::{Written, write_final_figures, write_preview};
 use super::topology::NodePlan;
@@ -224,6 +224,8 @@ struct Slot {
     child: Option<Child>,
     pid: Option<u32>,
     view: Option<NodeView>,
+    /// The header of the view last held, once the view is let go at the end.
+    last_info: Option<NodeInfo>,
     status: NodeStatus,
     started: Instant,
 }
@@ -326,6 +328,7 @@ fn spawn_slot(
         pid: Some(child.id()),
         child: Some(child),
         view: None,
+        last_info: None,
         status: NodeStatus::Starting,
         started: Instant::now(),
     })
@@ -340,6 +343,7 @@ fn expected_slot(node: u32) -> Slot {
         child: None,
         pid: None,
         view: None,
+        last_info: None,
         status: NodeStatus::Starting,
         started: Instant::now(),
     }
@@ -438,6 +442,7 @@ fn drive(
                             pid: Some(child.id()),
                             child: Some(child),
                             view: None,
+                            last_info: None,
                             status: NodeStatus::Starting,
                             started: Instant::now(),
                         });
@@ -529,7 +534,7 @@ fn drive(
                 && m.has_this_run()
             {
                 last_checkpoint = Instant::now();
-                save_checkpoint(req, digest, m, tracker.fit.points(), start);
+                let _ = save_checkpoint(req, digest, m, tracker.fit.points(), start);
             }
             if let (Some(every), Some(m)) = (req.write_every, merger.latest())
                 && last_write.elapsed() >= every
@@ -574,12 +579,49 @@ fn drive(
         })?;
     // The final checkpoint is written beside the final figures and the image: at 4K it is
     // 600 MB whose flush to disk is mostly waiting, while the figures and the EXR keep the
-    // cores busy.
+    // cores busy. Once the merged film is safe in it (or no checkpoint is asked for), the
+    // node segments are released there too: each frees ≈ 70 B per pixel (a seventh of a
+    // second per node at 4K). The nodes' last headers stay for the summary.
     let history = tracker.fit.points().to_vec();
+    let mut views = Vec::new();
+    for slot in slots.iter_mut() {
+        if let Some(view) = slot.view.take() {
+            slot.last_info = view.header_info().ok();
+            views.push((slot.segment, view));
+        }
+    }
+    fn release<'scope>(
+        scope: &'scope std::thread::Scope<'scope, '_>,
+        req: &RenderRequest,
+        views: Vec<(u32, NodeView)>,
+    ) {
+        if req.keep_segments {
+            return;
+        }
+        let run = req.run;
+        for (segment, view) in views {
+            scope.spawn(move || {
+                drop(view);
+                let _ = unlink_node_segment(run, segment);
+            });
+        }
+    }
     let (checkpoint_failed, figures, written) = std::thread::scope(|scope| {
-        let checkpoint = digest
-            .as_ref()
-            .map(|d| scope.spawn(|| !save_checkpoint(req, d, &merged, &history, start)));
+        // The checkpoint this one replaces frees its blocks here too, while the image is
+        // still being written (a third of a second at 4K, mostly the disk's).
+        let checkpoint = match &digest {
+            Some(d) => Some(scope.spawn(|| {
+                let saved = save_checkpoint(req, d, &merged, &history, start).map(drop);
+                if saved.is_ok() {
+                    release(scope, req, views);
+                }
+                saved
+            })),
+            None => {
+                release(scope, req, views);
+                None
+            }
+        };
         // The final figures over every pixel, not a sample, with the EXR's error layer.
         let figures = final_figures(&merged.film);
         tracker.record(&merged, total_seconds(req, start), figures.estimate);
@@ -589,7 +631,7 @@ fn drive(
             &metadata_for(req, &merged, start, &figures.estimate),
             req.preview,
         );
-        let failed = checkpoint.is_some_and(|h| h.join().unwrap_or(true));
+        let failed = checkpoint.is_some_and(|h| h.join().unwrap_or(Err(())).is_err());
         (failed, figures, written)
     });
     let written = written.map_err(CoordinatorError::Output)?;
@@ -732,7 +774,11 @@ fn status_of(
                 segment: s.segment,
                 pid: s.pid,
                 status: s.status.clone(),
-                info: s.view.as_ref().and_then(|v| v.header_info().ok()),
+                info: s
+                    .view
+                    .as_ref()
+                    .and_then(|v| v.header_info().ok())
+                    .or_else(|| s.last_info.clone()),
             })
             .collect(),
         phases: merged.map_or(0, |m| m.this_run().0),
@@ -867,16 +913,16 @@ fn total_seconds(req: &RenderRequest, start: Instant) -> f64 {
 }
 
 /// Writes the checkpoint of `merged` (a failure is reported, not fatal: the render goes on);
-/// false if it could not be written.
+/// `Err` if it could not be written, else the checkpoint it replaced (see [`Replaced`]).
 fn save_checkpoint(
     req: &RenderRequest,
     digest: &Digest,
     merged: &Merged,
     history: &[(f64, f64)],
     start: Instant,
-) -> bool {
+) -> Result<Option<Replaced>, ()> {
     let Some(path) = &req.checkpoint else {
-        return true;
+        return Ok(None);
     };
     let c = Checkpoint::compose(
         digest,
@@ -887,13 +933,9 @@ fn save_checkpoint(
         total_seconds(req, start),
         history,
     );
-    match c.write(path) {
-        Ok(()) => true,
-        Err(e) => {
-            eprintln!("imphoton: warning: checkpoint not written: {e}");
-            false
-        }
-    }
+    c.write(path).map_err(|e| {
+        eprintln!("imphoton: warning: checkpoint not written: {e}");
+    })
 }
 
 fn metadata_for(

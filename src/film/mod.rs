@@ -327,7 +327,91 @@ impl Film {
 pub struct FilmData {
     pub width: u32,
     pub height: u32,
+    #[serde(with = "values_as_bytes")]
     pub values: Vec<f64>,
+}
+
+/// The accumulators encoded as little-endian bytes in chunks of [`values_as_bytes::CHUNK`]
+/// numbers, each chunk one byte string: an encoder writes a megabyte per call instead of one
+/// number per call (a 4K film is 75 M numbers: a third of a second of a render's end).
+mod values_as_bytes {
+    use serde::de::{Error, SeqAccess, Visitor};
+    use serde::ser::SerializeSeq;
+    use serde::{Deserializer, Serializer};
+    use std::fmt;
+
+    pub const CHUNK: usize = 1 << 17;
+    const SIZE: usize = std::mem::size_of::<f64>();
+
+    struct Bytes<'a>(&'a [u8]);
+
+    impl serde::Serialize for Bytes<'_> {
+        fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            s.serialize_bytes(self.0)
+        }
+    }
+
+    pub fn serialize<S: Serializer>(values: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        let mut seq = s.serialize_seq(Some(values.len().div_ceil(CHUNK)))?;
+        // One buffer for every chunk: a fresh megabyte each time is fresh pages to fault in.
+        let mut bytes = vec![0u8; CHUNK.min(values.len()) * SIZE];
+        for chunk in values.chunks(CHUNK) {
+            let bytes = &mut bytes[..chunk.len() * SIZE];
+            for (out, v) in bytes.chunks_exact_mut(SIZE).zip(chunk) {
+                out.copy_from_slice(&v.to_le_bytes());
+            }
+            seq.serialize_element(&Bytes(bytes))?;
+        }
+        seq.end()
+    }
+
+    /// One chunk read back, appended to the values.
+    struct Append<'a>(&'a mut Vec<f64>);
+
+    impl<'de> serde::de::DeserializeSeed<'de> for Append<'_> {
+        type Value = ();
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+            d.deserialize_bytes(self)
+        }
+    }
+
+    impl Visitor<'_> for Append<'_> {
+        type Value = ();
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(f, "at most {CHUNK} little-endian f64s as bytes")
+        }
+        fn visit_bytes<E: Error>(self, bytes: &[u8]) -> Result<(), E> {
+            if bytes.len() % SIZE != 0 || bytes.len() > CHUNK * SIZE {
+                return Err(E::invalid_length(bytes.len(), &self));
+            }
+            self.0.extend(
+                bytes
+                    .chunks_exact(SIZE)
+                    .map(|b| f64::from_le_bytes(b.try_into().unwrap_or_default())),
+            );
+            Ok(())
+        }
+    }
+
+    struct Chunks;
+
+    impl<'de> Visitor<'de> for Chunks {
+        type Value = Vec<f64>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a sequence of byte strings")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<f64>, A::Error> {
+            // The hint comes from the file: reserve no more than a chunk count can justify.
+            let chunks = seq.size_hint().unwrap_or(0).min(1 << 12);
+            let mut values = Vec::with_capacity(chunks * CHUNK);
+            while seq.next_element_seed(Append(&mut values))?.is_some() {}
+            Ok(values)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        d.deserialize_seq(Chunks)
+    }
 }
 
 impl FilmData {
@@ -430,6 +514,52 @@ impl FilmData {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn film_data_encodes_as_byte_chunks_and_decodes_to_the_same_bits() {
+        // Three chunks, the last one short; the values include signs, subnormals and NaN.
+        let width = 2 * values_as_bytes::CHUNK as u32 / VALUES_PER_PIXEL as u32 + 7;
+        let mut film = FilmData::new(width, 1);
+        for (i, v) in film.values.iter_mut().enumerate() {
+            *v = match i % 5 {
+                0 => i as f64 * 0.25,
+                1 => -(i as f64).sqrt(),
+                2 => f64::MIN_POSITIVE / 3.0,
+                3 => f64::NAN,
+                _ => 1e300,
+            };
+        }
+        let config = bincode::config::standard();
+        let bytes = bincode::serde::encode_to_vec(&film, config).expect("encodes");
+        // Two small sizes, a chunk count, and per chunk a length and its bytes.
+        assert!(bytes.len() < film.values.len() * 8 + 64);
+        assert!(bytes.len() >= film.values.len() * 8);
+        let (back, read): (FilmData, usize) =
+            bincode::serde::decode_from_slice(&bytes, config).expect("decodes");
+        assert_eq!(read, bytes.len());
+        assert_eq!((back.width, back.height), (film.width, film.height));
+        assert_eq!(back.values.len(), film.values.len());
+        assert!(
+            back.values
+                .iter()
+                .zip(&film.values)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+    }
+
+    #[test]
+    fn film_data_with_a_chunk_cut_mid_number_is_refused() {
+        let film = FilmData::new(1, 1);
+        let config = bincode::config::standard();
+        let mut bytes = bincode::serde::encode_to_vec(&film, config).expect("encodes");
+        // width, height, one chunk of 72 bytes: make it 71 and drop the last byte.
+        let at = bytes.iter().position(|&b| b == 72).expect("chunk length");
+        bytes[at] = 71;
+        bytes.pop();
+        let decoded: Result<(FilmData, usize), _> =
+            bincode::serde::decode_from_slice(&bytes, config);
+        assert!(decoded.is_err());
+    }
 
     #[test]
     fn merged_films_equal_one_film_with_all_estimates() {
