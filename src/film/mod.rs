@@ -381,7 +381,7 @@ mod values_as_bytes {
             write!(f, "at most {CHUNK} little-endian f64s as bytes")
         }
         fn visit_bytes<E: Error>(self, bytes: &[u8]) -> Result<(), E> {
-            if bytes.len() % SIZE != 0 || bytes.len() > CHUNK * SIZE {
+            if !bytes.len().is_multiple_of(SIZE) || bytes.len() > CHUNK * SIZE {
                 return Err(E::invalid_length(bytes.len(), &self));
             }
             self.0.extend(
