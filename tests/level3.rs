@@ -310,3 +310,61 @@ fn launcher_runs_with_numactl_on_virtual_nodes_and_prints_synthetic_plans() {
         .collect();
     assert!(leftover.is_empty());
 }
+
+#[test]
+fn a_final_checkpoint_that_cannot_be_written_keeps_the_segments_for_merge() {
+    // The checkpoint's directory is a file: the temp file beside it cannot be created.
+    let blocker = temp("not-a-dir");
+    std::fs::write(&blocker, b"in the way").expect("blocker");
+    let checkpoint = blocker.join("render.ckpt");
+    let out = temp("unsaved.exr");
+    let (out_s, checkpoint_s) = (
+        out.to_string_lossy().into_owned(),
+        checkpoint.to_string_lossy().into_owned(),
+    );
+    let args = [
+        "--resolution",
+        "32x32",
+        "--snapshot-interval-ms",
+        "100",
+        "--no-png",
+        "--spp",
+        "8",
+        "--out",
+        &out_s,
+        "--checkpoint",
+        &checkpoint_s,
+    ];
+    let (mut child, run, log) = start_render(&args);
+    let status = wait_bounded(&mut child, Duration::from_secs(60), "render");
+    let lines: Vec<String> = log.try_iter().collect();
+    assert!(status.success(), "render exited with {status:?}: {lines:?}");
+    assert!(
+        lines.iter().any(|l| l.contains("segments are kept")),
+        "no word of the kept segments: {lines:?}"
+    );
+    assert!(
+        imphoton::film::read_exr_rgb(&out).is_ok(),
+        "the image is written"
+    );
+    // The segments hold the work: `imphoton merge RUN --checkpoint` saves it.
+    assert!(!segments_of_run(&run).is_empty(), "segments of {run} gone");
+    let saved = temp("saved.ckpt");
+    let status = Command::new(EXE)
+        .args(["merge", &run, "--checkpoint", &saved.to_string_lossy()])
+        .args([
+            "--out",
+            &temp("saved.exr").to_string_lossy(),
+            "--no-png",
+            "--remove",
+        ])
+        .status()
+        .expect("imphoton merge");
+    assert!(status.success());
+    let folded = imphoton::coordinator::Checkpoint::read(&saved).expect("folded checkpoint");
+    assert_eq!((folded.film.width, folded.film.height), (32, 32));
+    for path in [out, saved, temp("saved.exr"), blocker] {
+        std::fs::remove_file(path).ok();
+    }
+    assert_nothing_left(&run);
+}

@@ -579,9 +579,9 @@ fn drive(
         })?;
     // The final checkpoint is written beside the final figures and the image: at 4K it is
     // 600 MB whose flush to disk is mostly waiting, while the figures and the EXR keep the
-    // cores busy. Once the merged film is safe in it (or no checkpoint is asked for), the
-    // node segments are released there too: each frees ≈ 70 B per pixel (a seventh of a
-    // second per node at 4K). The nodes' last headers stay for the summary.
+    // cores busy. Once the merged film is safe in it, the node segments are released there
+    // too: each frees ≈ 70 B per pixel (a seventh of a second per node at 4K). The nodes'
+    // last headers stay for the summary.
     let history = tracker.fit.points().to_vec();
     let mut views = Vec::new();
     for slot in slots.iter_mut() {
@@ -617,8 +617,10 @@ fn drive(
                 }
                 saved
             })),
+            // Without a checkpoint the segments are the only copy of the work until the EXR
+            // (or its fallback) is written: `coordinate` unlinks them after it.
             None => {
-                release(scope, req, views);
+                drop(views);
                 None
             }
         };
