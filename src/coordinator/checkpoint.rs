@@ -275,7 +275,9 @@ pub struct CheckpointView<'a> {
 /// The checkpoint a write replaced, still open: its blocks are freed when this drops (a third
 /// of a second for 600 MB on a disk mounted with `discard`), so a caller can let that happen
 /// beside other work instead of inside the rename.
-pub struct Replaced(#[allow(dead_code)] std::fs::File);
+pub struct Replaced {
+    _open: std::fs::File,
+}
 
 /// Bytes encoded between two flushes to disk on the flushing thread.
 const FLUSH_EVERY: u64 = 64 << 20;
@@ -355,7 +357,7 @@ fn write_encoded(
         });
         let file = encoded?;
         file.sync_all().map_err(io)?;
-        let replaced = std::fs::File::open(path).ok().map(Replaced);
+        let replaced = std::fs::File::open(path).ok().map(|_open| Replaced { _open });
         std::fs::rename(&tmp, path).map_err(io)?;
         // Make the rename itself durable.
         let _ = std::fs::File::open(parent_dir(path)).and_then(|d| d.sync_all());
