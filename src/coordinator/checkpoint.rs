@@ -329,35 +329,47 @@ fn write_encoded(
         let file = std::fs::File::create(&tmp).map_err(io)?;
         let flusher = file.try_clone().map_err(io)?;
         let (flush, flushes) = std::sync::mpsc::sync_channel::<()>(1);
-        let encoded = std::thread::scope(|scope| {
-            scope.spawn(move || {
-                for () in flushes {
-                    let _ = flusher.sync_data();
-                }
-            });
-            let writer = FlushingWriter {
-                file,
-                written: 0,
-                flushed_at: 0,
-                flush,
-            };
-            let mut out = std::io::BufWriter::with_capacity(1 << 20, writer);
-            bincode::serde::encode_into_std_write(value, &mut out, bincode::config::standard())
-                .map_err(|e| match e {
-                    bincode::error::EncodeError::Io { inner, .. } => io(inner),
-                    e => CheckpointError::Format {
-                        path: path.to_path_buf(),
-                        detail: e.to_string(),
-                    },
-                })?;
-            // Dropping the writer ends the flushing thread's channel.
-            out.into_inner()
-                .map_err(|e| io(e.into_error()))
-                .map(|w| w.file)
+        let (encoded, flushed) = std::thread::scope(|scope| {
+            // A flush's error goes to this handle only (the two share one open file), so the
+            // thread hands it back rather than letting the last `sync_all` miss it.
+            let flushing =
+                scope.spawn(move || flushes.iter().try_for_each(|()| flusher.sync_data()));
+            let encoded = (|| {
+                let writer = FlushingWriter {
+                    file,
+                    written: 0,
+                    flushed_at: 0,
+                    flush,
+                };
+                let mut out = std::io::BufWriter::with_capacity(1 << 20, writer);
+                bincode::serde::encode_into_std_write(value, &mut out, bincode::config::standard())
+                    .map_err(|e| match e {
+                        bincode::error::EncodeError::Io { inner, .. } => io(inner),
+                        e => CheckpointError::Format {
+                            path: path.to_path_buf(),
+                            detail: e.to_string(),
+                        },
+                    })?;
+                out.into_inner()
+                    .map_err(|e| io(e.into_error()))
+                    .map(|w| w.file)
+            })();
+            // The writer, and with it the channel's sender, is gone: the thread ends.
+            let flushed = flushing
+                .join()
+                .unwrap_or_else(|_| Err(std::io::Error::other("the flushing thread panicked")));
+            (encoded, flushed)
         });
         let file = encoded?;
+        flushed.map_err(io)?;
         file.sync_all().map_err(io)?;
-        let replaced = std::fs::File::open(path).ok().map(|_open| Replaced { _open });
+        // Held open across the rename (see [`Replaced`]); only a regular file: opening a FIFO
+        // in the way would block.
+        let replaced = std::fs::symlink_metadata(path)
+            .is_ok_and(|m| m.is_file())
+            .then(|| std::fs::File::open(path).ok())
+            .flatten()
+            .map(|_open| Replaced { _open });
         std::fs::rename(&tmp, path).map_err(io)?;
         // Make the rename itself durable.
         let _ = std::fs::File::open(parent_dir(path)).and_then(|d| d.sync_all());
@@ -804,6 +816,35 @@ mod tests {
         let (decoded, _): (Checkpoint, usize) =
             bincode::serde::decode_from_slice(&borrowed, config).unwrap();
         assert_eq!(decoded, owned);
+    }
+
+    #[test]
+    fn a_checkpoint_replaces_the_old_one_and_a_fifo_in_its_place_without_blocking() {
+        let dir = std::env::temp_dir().join(format!("imphoton-ckpt-fifo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (old, fifo) = (dir.join("old.ckpt"), dir.join("fifo.ckpt"));
+        let c = checkpoint();
+        std::fs::write(&old, b"the previous checkpoint").unwrap();
+        nix::unistd::mkfifo(&fifo, nix::sys::stat::Mode::S_IRWXU).unwrap();
+        let (done, finished) = std::sync::mpsc::channel();
+        let written = c.clone();
+        let (o, f) = (old.clone(), fifo.clone());
+        std::thread::spawn(move || {
+            let replaced = write_encoded(&written, &o).map(|r| r.is_some());
+            let fifo_written = write_encoded(&written, &f).map(|r| r.is_some());
+            let _ = done.send((replaced, fifo_written));
+        });
+        let (replaced, fifo_written) = finished
+            .recv_timeout(std::time::Duration::from_secs(20))
+            .expect("writing over a FIFO blocked");
+        assert!(replaced.unwrap(), "the old checkpoint is handed back open");
+        assert!(
+            !fifo_written.unwrap(),
+            "a FIFO is not opened, only replaced"
+        );
+        assert_eq!(Checkpoint::read(&old).unwrap(), c);
+        assert_eq!(Checkpoint::read(&fifo).unwrap(), c);
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

@@ -611,11 +611,11 @@ fn drive(
         // still being written (a third of a second at 4K, mostly the disk's).
         let checkpoint = match &digest {
             Some(d) => Some(scope.spawn(|| {
-                let saved = save_checkpoint(req, d, &merged, &history, start).map(drop);
-                if saved.is_ok() {
+                let saved = save_checkpoint(req, d, &merged, &history, start);
+                saved.map(|replaced| {
                     release(scope, req, views);
-                }
-                saved
+                    drop(replaced);
+                })
             })),
             // Without a checkpoint the segments are the only copy of the work until the EXR
             // (or its fallback) is written: `coordinate` unlinks them after it.

@@ -401,8 +401,9 @@ mod values_as_bytes {
             f.write_str("a sequence of byte strings")
         }
         fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<f64>, A::Error> {
-            // The hint comes from the file: reserve no more than a chunk count can justify.
-            let chunks = seq.size_hint().unwrap_or(0).min(1 << 12);
+            // The hint comes from the file, unchecked: reserve a few chunks at most and let the
+            // values grow (a large vector grows by remapping, not copying).
+            let chunks = seq.size_hint().unwrap_or(0).min(8);
             let mut values = Vec::with_capacity(chunks * CHUNK);
             while seq.next_element_seed(Append(&mut values))?.is_some() {}
             Ok(values)

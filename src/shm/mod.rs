@@ -38,8 +38,8 @@
 //! with `EEXIST`: never reuse a run id), `fchmod(0600)` against the umask, `ftruncate(total
 //! size)`, `posix_fallocate(0, total size)` (so a full `/dev/shm` fails here with `ENOSPC`
 //! rather than as SIGBUS at a later write), `mmap(PROT_READ|PROT_WRITE,
-//! MAP_SHARED|MAP_POPULATE)` (the page tables filled at once). It then stores every header field with
-//! relaxed stores and stores `version` **last** with release ordering. A reader
+//! MAP_SHARED|MAP_POPULATE)` (the page tables filled at once). It then stores every header
+//! field with relaxed stores and stores `version` **last** with release ordering. A reader
 //! `shm_open(name, O_RDONLY)`s, `fstat`s, maps the whole file `PROT_READ, MAP_SHARED` (an empty
 //! file is "not ready": the creator is between `shm_open` and `ftruncate`), and checks, in this
 //! order, treating every failure as an error, never reading a byte it has not bounded:
