@@ -365,11 +365,12 @@ fn write_encoded(
         file.sync_all().map_err(io)?;
         // Held open across the rename (see [`Replaced`]); only a regular file: opening a FIFO
         // in the way would block.
-        let replaced = std::fs::symlink_metadata(path)
-            .is_ok_and(|m| m.is_file())
-            .then(|| std::fs::File::open(path).ok())
-            .flatten()
-            .map(|_open| Replaced { _open });
+        let replaced = match std::fs::symlink_metadata(path) {
+            Ok(m) if m.is_file() => std::fs::File::open(path)
+                .ok()
+                .map(|_open| Replaced { _open }),
+            _ => None,
+        };
         std::fs::rename(&tmp, path).map_err(io)?;
         // Make the rename itself durable.
         let _ = std::fs::File::open(parent_dir(path)).and_then(|d| d.sync_all());

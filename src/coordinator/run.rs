@@ -282,16 +282,24 @@ pub fn coordinate(
         Err(_) => published_anything(req.run),
     };
     if !keep {
-        // Unlinking a node segment frees its memory (two snapshots, ≈ 70 B per pixel: a
-        // seventh of a second per node at 4K), so the node segments go side by side.
-        std::thread::scope(|scope| {
-            for node in 0..req.job.nodes {
-                scope.spawn(move || unlink_node_segment(req.run, node));
-            }
-        });
+        unlink_node_segments(req.run, (0..req.job.nodes).map(|node| (node, None)));
         let _ = unlink_run(req.run);
     }
     result
+}
+
+/// Unlinks node segments side by side, each after letting go of its view, if one is given:
+/// freeing a segment's memory (two snapshots, ≈ 70 B per pixel) is a seventh of a second per
+/// node at 4K.
+fn unlink_node_segments(run: RunId, segments: impl IntoIterator<Item = (u32, Option<NodeView>)>) {
+    std::thread::scope(|scope| {
+        for (segment, view) in segments {
+            scope.spawn(move || {
+                drop(view);
+                let _ = unlink_node_segment(run, segment);
+            });
+        }
+    });
 }
 
 /// Whether any node segment of `run` holds a snapshot.
@@ -580,41 +588,26 @@ fn drive(
     // The final checkpoint is written beside the final figures and the image: at 4K it is
     // 600 MB whose flush to disk is mostly waiting, while the figures and the EXR keep the
     // cores busy. Once the merged film is safe in it, the node segments are released there
-    // too: each frees ≈ 70 B per pixel (a seventh of a second per node at 4K). The nodes'
-    // last headers stay for the summary.
+    // too. The nodes' last headers stay for the summary.
     let history = tracker.fit.points().to_vec();
     let mut views = Vec::new();
     for slot in slots.iter_mut() {
         if let Some(view) = slot.view.take() {
             slot.last_info = view.header_info().ok();
-            views.push((slot.segment, view));
-        }
-    }
-    fn release<'scope>(
-        scope: &'scope std::thread::Scope<'scope, '_>,
-        req: &RenderRequest,
-        views: Vec<(u32, NodeView)>,
-    ) {
-        if req.keep_segments {
-            return;
-        }
-        let run = req.run;
-        for (segment, view) in views {
-            scope.spawn(move || {
-                drop(view);
-                let _ = unlink_node_segment(run, segment);
-            });
+            views.push((slot.segment, Some(view)));
         }
     }
     let (checkpoint_failed, figures, written) = std::thread::scope(|scope| {
-        // The checkpoint this one replaces frees its blocks here too, while the image is
-        // still being written (a third of a second at 4K, mostly the disk's).
         let checkpoint = match &digest {
             Some(d) => Some(scope.spawn(|| {
                 let saved = save_checkpoint(req, d, &merged, &history, start);
                 saved.map(|replaced| {
-                    release(scope, req, views);
-                    drop(replaced);
+                    // The checkpoint this one replaced frees its blocks beside the segments'
+                    // release and the image (a third of a second at 4K, mostly the disk's).
+                    scope.spawn(move || drop(replaced));
+                    if !req.keep_segments {
+                        unlink_node_segments(req.run, views);
+                    }
                 })
             })),
             // Without a checkpoint the segments are the only copy of the work until the EXR
