@@ -7,7 +7,10 @@
 mod common;
 
 use common::*;
-use imphoton::accuracy::{Metric, RareEvents, error_bound, estimate_error_with, image_error};
+use imphoton::accuracy::{
+    ErrorMetric, Metric, RareEvents, error_bound, estimate_error_sampled, estimate_error_with,
+    image_error,
+};
 use imphoton::coordinator::{Machine, Reference, RenderRequest, TargetError, Workers, coordinate};
 use imphoton::film::{FilmData, RgbImage, read_exr_rgb};
 use imphoton::integrator::initial_radius;
@@ -20,6 +23,8 @@ use std::time::Duration;
 
 /// The Cornell reference's noise at 256² (its README): 0.8 % relative.
 const CORNELL_REFERENCE_NOISE: f64 = 0.008;
+/// Its luminance's (the same README): 0.63 %.
+const CORNELL_REFERENCE_LUMINANCE_NOISE: f64 = 0.0063;
 
 fn cornell_reference(res: u32) -> (RgbImage, f64) {
     let path = concat!(
@@ -53,6 +58,20 @@ fn true_and_estimated(
     )
 }
 
+/// [`true_and_estimated`] of the luminance alone (`--error-metric luminance`).
+fn true_and_estimated_luminance(
+    data: &FilmData,
+    reference: &RgbImage,
+    reference_noise: f64,
+    rare: RareEvents,
+) -> (f64, f64) {
+    let e = image_error(&data.to_image(), reference, Metric::RelrmseLuminance).expect("same size");
+    (
+        (e * e - reference_noise * reference_noise).max(0.0).sqrt(),
+        estimate_error_sampled(data, usize::MAX, rare, ErrorMetric::Luminance).relative,
+    )
+}
+
 fn assert_within_factor_two(what: &str, truth: f64, estimate: f64) {
     eprintln!(
         "{what}: true {truth:.4}, estimated {estimate:.4}, ratio {:.2}",
@@ -68,6 +87,7 @@ fn assert_within_factor_two(what: &str, truth: f64, estimate: f64) {
 fn cornell_error_estimates_are_within_a_factor_of_two_early_and_late() {
     let res = 64;
     let (reference, noise) = cornell_reference(res);
+    let luminance_noise = CORNELL_REFERENCE_LUMINANCE_NOISE * noise / CORNELL_REFERENCE_NOISE;
     let desc = cornell(res);
     let world = World::from_desc(&desc).expect("cornell");
     for (phases, seed) in [(16u64, 31u64), (64, 32), (256, 33)] {
@@ -77,11 +97,21 @@ fn cornell_error_estimates_are_within_a_factor_of_two_early_and_late() {
         let data = render_imphoton_film(&desc, job);
         let (t, e) = true_and_estimated(&data, &reference, noise, RareEvents::Absent);
         assert_within_factor_two(&format!("cornell imphoton, {phases} phases"), t, e);
+        let (t, e) =
+            true_and_estimated_luminance(&data, &reference, luminance_noise, RareEvents::Absent);
+        assert_within_factor_two(
+            &format!("cornell imphoton luminance, {phases} phases"),
+            t,
+            e,
+        );
     }
     for (spp, seed) in [(16u32, 41u64), (128, 42)] {
         let data = render_path_film(&desc, spp, seed, 2);
         let (t, e) = true_and_estimated(&data, &reference, noise, RareEvents::Absent);
         assert_within_factor_two(&format!("cornell path, {spp} spp"), t, e);
+        let (t, e) =
+            true_and_estimated_luminance(&data, &reference, luminance_noise, RareEvents::Absent);
+        assert_within_factor_two(&format!("cornell path luminance, {spp} spp"), t, e);
     }
 }
 
@@ -101,6 +131,14 @@ fn caustic_error_estimates_are_within_a_factor_of_two_early_and_late() {
         let data = render_imphoton_film(&desc, imphoton_job(2, 1, phases, seed, Mode::ThreeLevel));
         let (t, e) = true_and_estimated(&data, &reference, noise, RareEvents::Possible);
         assert_within_factor_two(&format!("caustic imphoton, {phases} phases"), t, e);
+        // The reference's luminance noise is not measured; its per-channel figure is the
+        // larger, and subtracting more makes the check the stricter for an over-estimate.
+        let (t, e) = true_and_estimated_luminance(&data, &reference, noise, RareEvents::Possible);
+        assert_within_factor_two(
+            &format!("caustic imphoton luminance, {phases} phases"),
+            t,
+            e,
+        );
     }
 }
 

@@ -25,7 +25,13 @@
 //!
 //! The image error is the relative RMS error over every pixel and channel, with the same
 //! ε = (0.01 · mean)² floor as [`super::Metric::Relrmse`], so an estimate can be compared with
-//! the true error against a reference directly. Pixels that no light reached (mean and spread
+//! the true error against a reference directly. [`ErrorMetric::Luminance`] estimates the
+//! luminance's relative error instead ([`super::Metric::RelrmseLuminance`]) by the same
+//! arithmetic on the film's luminance form ([`FilmView`]: the luminance's own sums, squares
+//! and halves in every channel); DESIGN.md §4 knows only the per-channel figure, which a few
+//! bright pixels with a colour channel near zero (narrow-band LEDs seen directly) decide: their
+//! channel's absolute error against ε made the light-guide booth's estimate jump tenfold
+//! between merges. Pixels that no light reached (mean and spread
 //! zero) count with zero error and stay in the mean, as the metric counts them; an image
 //! that is black everywhere has no relative error ([`ErrorEstimate::black`]), and one with a
 //! pixel of fewer than 2 estimates has no estimate yet: [`ErrorEstimate::describe`] says so
@@ -36,7 +42,7 @@
 //! it; the neighbourhood says what the pixel should be. Elsewhere the two agree, except at
 //! the bright side of an edge, where the estimate errs on the safe side.
 
-use crate::film::{FilmData, RgbImage};
+use crate::film::{FilmData, FilmView, RgbImage};
 use crate::spectral::luminance_of_rgb;
 
 /// The estimated error of a render.
@@ -112,7 +118,7 @@ pub(crate) fn relative_epsilon(image_mean: f64) -> f64 {
 /// squared bias is `b̄² − var(b)/n` of the radius-bias samples b: unbiased, so it can be negative in a single pixel;
 /// sums over many pixels are meaningful, and [`pixel_squared_error`] clamps for display.
 #[inline]
-fn pixel_error_terms(data: &FilmData, index: usize) -> ([f64; 3], [f64; 3]) {
+fn pixel_error_terms(data: &FilmView, index: usize) -> ([f64; 3], [f64; 3]) {
     let n = data.count(index);
     if n < 2.0 {
         return ([f64::INFINITY; 3], [0.0; 3]);
@@ -137,22 +143,22 @@ fn pixel_error_terms(data: &FilmData, index: usize) -> ([f64; 3], [f64; 3]) {
 /// Expected squared error of pixel `index`'s mean, per channel: (noise, squared bias), the
 /// bias term clamped at zero (a single pixel's unbiased estimate can be negative).
 #[inline]
-pub fn pixel_squared_error(data: &FilmData, index: usize) -> ([f64; 3], [f64; 3]) {
+pub fn pixel_squared_error(data: &FilmView, index: usize) -> ([f64; 3], [f64; 3]) {
     let (noise, bias) = pixel_error_terms(data, index);
     (noise, bias.map(|b| b.max(0.0)))
 }
 
 /// Per channel, the smaller of pixel `index`'s mean and the mean over its 3×3 neighbourhood:
 /// the value its relative error is judged against.
-fn reference_value(data: &FilmData, index: usize) -> [f32; 3] {
+fn reference_value(data: &FilmView, index: usize) -> [f32; 3] {
     neighbourhood_min(data, index, |j| data.mean(j))
 }
 
 /// Per channel, the smaller of `mean(index)` and the mean of `mean` over the pixel's 3×3
 /// neighbourhood.
 #[inline]
-fn neighbourhood_min(data: &FilmData, index: usize, mean: impl Fn(usize) -> [f32; 3]) -> [f32; 3] {
-    let (w, h) = (data.width as i64, data.height as i64);
+fn neighbourhood_min(data: &FilmView, index: usize, mean: impl Fn(usize) -> [f32; 3]) -> [f32; 3] {
+    let (w, h) = (data.width() as i64, data.height() as i64);
     let mut sum = [0.0f32; 3];
     let mut n = 0.0f32;
     for_neighbours(index as i64 % w, index as i64 / w, w, h, |j| {
@@ -170,11 +176,11 @@ fn neighbourhood_min(data: &FilmData, index: usize, mean: impl Fn(usize) -> [f32
 /// values of the pixel's 3×3 neighbourhood.
 #[inline]
 fn neighbourhood_max(
-    data: &FilmData,
+    data: &FilmView,
     index: usize,
     relative: impl Fn(usize) -> [f64; 3],
 ) -> [f64; 3] {
-    let (w, h) = (data.width as i64, data.height as i64);
+    let (w, h) = (data.width() as i64, data.height() as i64);
     let own = relative(index);
     let mut sum = [0.0f64; 3];
     let mut n = 0.0f64;
@@ -195,7 +201,7 @@ fn neighbourhood_max(
 
 /// Squared relative noise of pixel `index` per channel: variance of its mean over the square
 /// of its reference value (plus ε).
-fn relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
+fn relative_noise(data: &FilmView, index: usize, eps: f64) -> [f64; 3] {
     let (noise, _) = pixel_error_terms(data, index);
     let m = reference_value(data, index);
     [0, 1, 2].map(|c| noise[c] / ((m[c] as f64).powi(2) + eps))
@@ -206,7 +212,7 @@ fn relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
 /// yet has a small sample variance but is as uncertain as its neighbours that have: its true
 /// value includes the rare events it is still missing. Relative noise, unlike variance, can
 /// be pooled across pixels of very different brightness.
-fn pooled_relative_noise(data: &FilmData, index: usize, eps: f64) -> [f64; 3] {
+fn pooled_relative_noise(data: &FilmView, index: usize, eps: f64) -> [f64; 3] {
     neighbourhood_max(data, index, |j| relative_noise(data, j, eps))
 }
 
@@ -251,11 +257,11 @@ const UNCERTAINTY_BLOCK: usize = 8;
 /// [`ImageSums::stratification_factor`] in the layer) and [`pixel_error_terms`]; only the
 /// order in which the sums are added differs.
 fn image_error_sums(
-    data: &FilmData,
+    data: &FilmView,
     band_rows: usize,
     layer: Option<&mut [f32]>,
 ) -> (ImageSums, Vec<[f32; 3]>) {
-    let (w, h) = (data.width as usize, data.height as usize);
+    let (w, h) = (data.width() as usize, data.height() as usize);
     let band_rows = band_rows.max(1);
     let bands = h.div_ceil(band_rows);
     let rows_of = |band: usize| band * band_rows..((band + 1) * band_rows).min(h);
@@ -392,7 +398,7 @@ struct BandSums {
 /// Pixel `index`'s halves' green figure relative to `green`² + `eps` (0 with fewer than two
 /// estimates).
 #[inline]
-fn halves_against(data: &FilmData, index: usize, green: f32, eps: f64) -> f64 {
+fn halves_against(data: &FilmView, index: usize, green: f32, eps: f64) -> f64 {
     data.half_difference_variance_g(index)
         .map_or(0.0, |h| h / ((green as f64).powi(2) + eps))
 }
@@ -426,7 +432,7 @@ impl GreenSums {
     /// from their halves, each relative to its green mean `green` squared plus `eps` (nothing
     /// with fewer than 2 estimates).
     #[inline]
-    fn add_green(&mut self, data: &FilmData, index: usize, green: f32, eps: f64, width: usize) {
+    fn add_green(&mut self, data: &FilmView, index: usize, green: f32, eps: f64, width: usize) {
         let Some(halves) = data.half_difference_variance_g(index) else {
             return;
         };
@@ -526,7 +532,7 @@ impl ImageSums {
 /// of the image mean over at most 65 536 pixels at an even stride (exact for smaller images),
 /// so that the pass which reads the means can calibrate at once. (A sampled estimate has its
 /// own sample's ε before its second loop and uses that.)
-fn calibration_epsilon(data: &FilmData) -> f64 {
+fn calibration_epsilon(data: &FilmView) -> f64 {
     let stride = data.pixel_count().div_ceil(1 << 16).max(1);
     let (mut sum, mut pixels) = (0.0f64, 0usize);
     for i in (0..data.pixel_count()).step_by(stride) {
@@ -598,6 +604,45 @@ fn for_neighbours(x: i64, y: i64, width: i64, height: i64, mut f: impl FnMut(usi
     }
 }
 
+/// Which relative error a render's estimate, its halting target and its log are in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ErrorMetric {
+    /// Over every pixel and each of R, G and B ([`super::Metric::Relrmse`], the Cornell
+    /// reference's metric).
+    #[default]
+    Rgb,
+    /// Of the luminance alone ([`super::Metric::RelrmseLuminance`]): for scenes whose bright
+    /// pixels are saturated colours (narrow-band LEDs seen directly), where a channel near
+    /// zero makes the per-channel figure the absolute error of a few pixels against ε.
+    Luminance,
+}
+
+impl ErrorMetric {
+    /// The film in the form this metric's estimates read.
+    pub fn view(self, data: &FilmData) -> FilmView<'_> {
+        match self {
+            Self::Rgb => data.colour(),
+            Self::Luminance => data.luminance(),
+        }
+    }
+
+    /// The metric a reference measures this error with.
+    pub fn true_metric(self) -> super::Metric {
+        match self {
+            Self::Rgb => super::Metric::Relrmse,
+            Self::Luminance => super::Metric::RelrmseLuminance,
+        }
+    }
+
+    /// Its name on the command line and in logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rgb => "rgb",
+            Self::Luminance => "luminance",
+        }
+    }
+}
+
 /// The image's estimated relative RMS error, split into noise and bias. The squared-bias
 /// terms are summed unclamped, so their noise cancels over the image instead of piling up.
 pub fn estimate_error(data: &FilmData) -> ErrorEstimate {
@@ -606,24 +651,26 @@ pub fn estimate_error(data: &FilmData) -> ErrorEstimate {
 
 /// [`estimate_error`] for a render whose estimates can or cannot include rare events.
 pub fn estimate_error_with(data: &FilmData, rare: RareEvents) -> ErrorEstimate {
-    estimate_error_sampled(data, usize::MAX, rare)
+    estimate_error_sampled(data, usize::MAX, rare, ErrorMetric::Rgb)
 }
 
-/// [`estimate_error`] over at most about `max_pixels` pixels, taken at an even stride (for
-/// frequent progress reports on large images; the mean is unbiased for the full one).
+/// [`estimate_error`] in `metric` over at most about `max_pixels` pixels, taken at an even
+/// stride (for frequent progress reports on large images; the mean is unbiased for the full
+/// one).
 pub fn estimate_error_sampled(
     data: &FilmData,
     max_pixels: usize,
     rare: RareEvents,
+    metric: ErrorMetric,
 ) -> ErrorEstimate {
     let stride = data.pixel_count().div_ceil(max_pixels.max(1)).max(1);
     // Over every pixel, the precomputed field is about ten times cheaper; over a sparse
     // sample, computing the few pixels needed on demand is cheaper than the whole field.
-    estimate_error_strided(data, stride, stride == 1, rare)
+    estimate_error_strided(&metric.view(data), stride, stride == 1, rare)
 }
 
 fn estimate_error_strided(
-    data: &FilmData,
+    data: &FilmView,
     stride: usize,
     precompute: bool,
     rare: RareEvents,
@@ -642,8 +689,8 @@ fn estimate_error_strided(
         min_count: f64::INFINITY,
         ..ImageSums::default()
     };
-    let width = data.width as usize;
-    let mut green = GreenSums::for_rows(0..data.height as usize, width);
+    let width = data.width() as usize;
+    let mut green = GreenSums::for_rows(0..data.height() as usize, width);
     for i in (0..all).step_by(stride) {
         let m = data.mean(i);
         sums.mean_all += (m[0] + m[1] + m[2]) as f64;
@@ -672,7 +719,7 @@ fn estimate_error_strided(
 
 /// Per-pixel estimated relative error (RMS over the three channels), for an EXR layer.
 pub fn per_pixel_estimated_error(data: &FilmData) -> Vec<f32> {
-    final_figures(data, RareEvents::Possible).layer
+    final_figures(data, RareEvents::Possible, ErrorMetric::Rgb).layer
 }
 
 /// A render's final figures from one pass over the film: the image, its estimated error
@@ -688,8 +735,9 @@ pub struct FinalFigures {
 
 /// [`estimate_error`] over every pixel, [`per_pixel_estimated_error`] and the image, from one
 /// noise field and one computation of the means: each alone costs a few tenths of a second
-/// at 4K, at the end of every render.
-pub fn final_figures(data: &FilmData, rare: RareEvents) -> FinalFigures {
+/// at 4K, at the end of every render. The estimate and the layer are in `metric`; the image
+/// is the colour image whichever it is.
+pub fn final_figures(data: &FilmData, rare: RareEvents, metric: ErrorMetric) -> FinalFigures {
     let pixels = data.pixel_count();
     if pixels == 0 {
         return FinalFigures {
@@ -698,15 +746,20 @@ pub fn final_figures(data: &FilmData, rare: RareEvents) -> FinalFigures {
             image: data.to_image(),
         };
     }
+    let view = metric.view(data);
     let mut layer = vec![0.0f32; pixels];
-    let (sums, means) = image_error_sums(data, BAND_ROWS, Some(&mut layer));
+    let (sums, means) = image_error_sums(&view, BAND_ROWS, Some(&mut layer));
     FinalFigures {
         estimate: sums.estimate(pixels, rare),
         layer,
-        image: RgbImage {
-            width: data.width,
-            height: data.height,
-            pixels: means,
+        image: if view.is_luminance() {
+            data.to_image()
+        } else {
+            RgbImage {
+                width: data.width,
+                height: data.height,
+                pixels: means,
+            }
         },
     }
 }
@@ -723,35 +776,40 @@ mod tests {
         {
             let film = random_film(width, height, seed, sparse);
             let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-12 * b.abs();
-            for rare in [RareEvents::Possible, RareEvents::Absent] {
-                let figures = final_figures(&film, rare);
-                let alone = estimate_error_with(&film, rare);
-                // The same sums, added in another order.
-                assert!(close(figures.estimate.relative, alone.relative));
-                assert!(close(figures.estimate.relative_noise, alone.relative_noise));
-                assert!(close(figures.estimate.relative_bias, alone.relative_bias));
-                assert_eq!(figures.estimate.min_count, alone.min_count);
-            }
-            let FinalFigures { layer, image, .. } = final_figures(&film, RareEvents::Possible);
-            assert_eq!(image, film.to_image());
-            let eps = relative_epsilon_of(&film);
-            let factor = image_error_sums(&film, BAND_ROWS, None)
-                .0
-                .stratification_factor();
-            let reference: Vec<f32> = (0..film.pixel_count())
-                .map(|i| {
-                    let (_, bias) = pixel_squared_error(&film, i);
-                    let noise = pooled_relative_noise(&film, i, eps);
-                    let m = reference_value(&film, i);
-                    let s: f64 = (0..3)
-                        .map(|c| factor * noise[c] + bias[c] / ((m[c] as f64).powi(2) + eps))
-                        .sum();
-                    (s / 3.0).sqrt() as f32
-                })
-                .collect();
-            assert_eq!(layer.len(), reference.len());
-            for (a, b) in layer.iter().zip(&reference) {
-                assert!(a == b || (a - b).abs() <= 1e-6 * b.abs(), "{a} vs {b}");
+            for metric in [ErrorMetric::Rgb, ErrorMetric::Luminance] {
+                for rare in [RareEvents::Possible, RareEvents::Absent] {
+                    let figures = final_figures(&film, rare, metric);
+                    let alone = estimate_error_sampled(&film, usize::MAX, rare, metric);
+                    // The same sums, added in another order.
+                    assert!(close(figures.estimate.relative, alone.relative));
+                    assert!(close(figures.estimate.relative_noise, alone.relative_noise));
+                    assert!(close(figures.estimate.relative_bias, alone.relative_bias));
+                    assert_eq!(figures.estimate.min_count, alone.min_count);
+                }
+                let FinalFigures { layer, image, .. } =
+                    final_figures(&film, RareEvents::Possible, metric);
+                // The image is the colour image whatever the metric.
+                assert_eq!(image, film.to_image());
+                let view = metric.view(&film);
+                let eps = relative_epsilon_of(&view);
+                let factor = image_error_sums(&view, BAND_ROWS, None)
+                    .0
+                    .stratification_factor();
+                let reference: Vec<f32> = (0..film.pixel_count())
+                    .map(|i| {
+                        let (_, bias) = pixel_squared_error(&view, i);
+                        let noise = pooled_relative_noise(&view, i, eps);
+                        let m = reference_value(&view, i);
+                        let s: f64 = (0..3)
+                            .map(|c| factor * noise[c] + bias[c] / ((m[c] as f64).powi(2) + eps))
+                            .sum();
+                        (s / 3.0).sqrt() as f32
+                    })
+                    .collect();
+                assert_eq!(layer.len(), reference.len());
+                for (a, b) in layer.iter().zip(&reference) {
+                    assert!(a == b || (a - b).abs() <= 1e-6 * b.abs(), "{a} vs {b}");
+                }
             }
         }
     }
@@ -788,7 +846,7 @@ mod tests {
         }
     }
 
-    fn relative_epsilon_of(film: &FilmData) -> f64 {
+    fn relative_epsilon_of(film: &FilmView) -> f64 {
         let pixels = film.pixel_count();
         let mean_all = (0..pixels)
             .map(|i| film.mean(i).iter().map(|&v| v as f64).sum::<f64>())
@@ -816,6 +874,11 @@ mod tests {
                 pixel[3 + c] = (mean * mean + spread) * n;
             }
             pixel[6] = n;
+            // The luminance's squares: its mean's square plus a spread of its own.
+            let y = crate::spectral::luminance_of_rgb(
+                [0, 1, 2].map(|c| (pixel[c] / n.max(1.0)) as f32),
+            );
+            pixel[10] = ((y * y) as f64 + 0.5 * rng.next_f32() as f64) * n;
             let delta = 0.1 * (rng.next_f32() as f64 - 0.3);
             pixel[7] = delta * n;
             pixel[8] = (delta * delta + 0.001 * rng.next_f32() as f64) * n;
@@ -844,6 +907,8 @@ mod tests {
                     pixel[6] = 1.0;
                 }
             }
+            let data = film;
+            let film = data.colour();
             let pixels = film.pixel_count();
             let mut layers = Vec::new();
             for band_rows in [1, 2, 3, 64] {
@@ -905,7 +970,7 @@ mod tests {
             }
         }
         let dense = estimate_error_strided(
-            &random_film(41, 19, 6, false),
+            &random_film(41, 19, 6, false).colour(),
             1,
             true,
             RareEvents::Possible,

@@ -1,4 +1,5 @@
-//! Image error metrics: relative RMSE (the Cornell reference's definition), RMSE, MAE, bias.
+//! Image error metrics: relative RMSE (the Cornell reference's definition), its luminance
+//! form, RMSE, MAE, bias.
 
 use crate::film::RgbImage;
 use std::fmt;
@@ -7,6 +8,9 @@ use std::fmt;
 pub enum Metric {
     /// `sqrt(mean((x − r)² / (r² + ε)))` over every pixel and channel, `ε = (0.01·mean(r))²`.
     Relrmse,
+    /// [`Metric::Relrmse`] of the luminance Y alone (`relrmse_y` of the peers' `compare.py`):
+    /// `sqrt(mean((Y_x − Y_r)² / (Y_r² + ε)))`, `ε = (0.01·mean(Y_r))²`.
+    RelrmseLuminance,
     /// `sqrt(mean((x − r)²))`.
     Rmse,
     /// `mean(|x − r|)`.
@@ -56,6 +60,20 @@ fn reference_mean(reference: &RgbImage) -> f64 {
         / (3 * reference.pixels.len()).max(1) as f64
 }
 
+/// The image with each pixel's R, G and B replaced by its luminance: the per-channel metrics of
+/// such images are the luminance's.
+fn luminance_image(image: &RgbImage) -> RgbImage {
+    RgbImage {
+        width: image.width,
+        height: image.height,
+        pixels: image
+            .pixels
+            .iter()
+            .map(|&p| [crate::spectral::luminance_of_rgb(p); 3])
+            .collect(),
+    }
+}
+
 /// Per-pixel error image (one value per pixel, the metric over its three channels).
 pub fn per_pixel_error(
     image: &RgbImage,
@@ -63,6 +81,13 @@ pub fn per_pixel_error(
     metric: Metric,
 ) -> Result<Vec<f32>, ImageError> {
     check(image, reference)?;
+    if metric == Metric::RelrmseLuminance {
+        return per_pixel_error(
+            &luminance_image(image),
+            &luminance_image(reference),
+            Metric::Relrmse,
+        );
+    }
     let eps = super::estimate::relative_epsilon(reference_mean(reference));
     Ok(image
         .pixels
@@ -72,7 +97,7 @@ pub fn per_pixel_error(
             let terms = (0..3).map(|c| {
                 let (x, r) = (x[c] as f64, r[c] as f64);
                 match metric {
-                    Metric::Relrmse => (x - r).powi(2) / (r * r + eps),
+                    Metric::Relrmse | Metric::RelrmseLuminance => (x - r).powi(2) / (r * r + eps),
                     Metric::Rmse => (x - r).powi(2),
                     Metric::Mae => (x - r).abs(),
                 }
@@ -93,13 +118,20 @@ pub fn image_error(
     metric: Metric,
 ) -> Result<f64, ImageError> {
     check(image, reference)?;
+    if metric == Metric::RelrmseLuminance {
+        return image_error(
+            &luminance_image(image),
+            &luminance_image(reference),
+            Metric::Relrmse,
+        );
+    }
     let eps = super::estimate::relative_epsilon(reference_mean(reference));
     let mut sum = 0.0f64;
     for (x, r) in image.pixels.iter().zip(&reference.pixels) {
         for c in 0..3 {
             let (x, r) = (x[c] as f64, r[c] as f64);
             sum += match metric {
-                Metric::Relrmse => (x - r).powi(2) / (r * r + eps),
+                Metric::Relrmse | Metric::RelrmseLuminance => (x - r).powi(2) / (r * r + eps),
                 Metric::Rmse => (x - r).powi(2),
                 Metric::Mae => (x - r).abs(),
             };
@@ -182,6 +214,37 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    #[test]
+    fn the_luminance_metric_ignores_errors_in_a_dim_channel_of_a_bright_pixel() {
+        // A green light's red channel is near 0: an absolute error there is huge against
+        // the per-channel ε but nothing against the pixel's luminance.
+        let r = RgbImage {
+            width: 2,
+            height: 1,
+            pixels: vec![[0.0, 10.0, 0.0], [1.0, 1.0, 1.0]],
+        };
+        let mut x = r.clone();
+        x.pixels[0][0] = 0.1;
+        let per_channel = image_error(&x, &r, Metric::Relrmse).unwrap();
+        let luminance = image_error(&x, &r, Metric::RelrmseLuminance).unwrap();
+        assert!(per_channel > 1.0, "{per_channel}");
+        // ΔY = 0.2126 · 0.1 against Y = 7.152, over two pixels.
+        let want = ((0.02126f64 / 7.152).powi(2) / 2.0).sqrt();
+        assert!(
+            (luminance - want).abs() < 1e-3 * want,
+            "{luminance} vs {want}"
+        );
+        // Uniform scaling is the same in both.
+        let scaled = RgbImage {
+            pixels: r.pixels.iter().map(|p| p.map(|v| v * 1.1)).collect(),
+            ..r.clone()
+        };
+        let e = image_error(&scaled, &r, Metric::RelrmseLuminance).unwrap();
+        assert!((e - 0.1).abs() < 1e-3, "{e}");
+        let per_pixel = per_pixel_error(&x, &r, Metric::RelrmseLuminance).unwrap();
+        assert_eq!(per_pixel[1], 0.0);
     }
 
     #[test]

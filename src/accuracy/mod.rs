@@ -8,7 +8,7 @@ mod metrics;
 
 pub use compare::{CompareError, FilmComparison, compare_films};
 pub use estimate::{
-    ErrorEstimate, FinalFigures, RareEvents, estimate_error, estimate_error_sampled,
+    ErrorEstimate, ErrorMetric, FinalFigures, RareEvents, estimate_error, estimate_error_sampled,
     estimate_error_with, final_figures, per_pixel_estimated_error, pixel_squared_error,
 };
 pub use halting::{ConvergenceFit, error_bound, normal_quantile};

@@ -176,11 +176,12 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
             keep_segments: false,
             target_error: None,
             confidence: 0.95,
+            error_metric: crate::accuracy::ErrorMetric::Rgb,
             reference: reference.clone(),
             reference_noise: args.reference_noise,
             log: Some(log.clone()),
             effects: "auto".into(),
-            snapshot_interval_ms: args.merge_ms.clamp(100, 1000),
+            snapshot_interval_ms: Some(args.merge_ms.clamp(100, 1000)),
             max_depth: None,
             imphoton: ImphotonArgs {
                 groups: None,
@@ -202,7 +203,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
             cluster: false,
             no_checkpoint: true,
             checkpoint_every: "60s".into(),
-            merge_every: "500ms".into(),
+            merge_every: Some("500ms".into()),
             resume: None,
         };
         let plan = machine
@@ -228,6 +229,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
             metadata: prepared.metadata,
             keep_segments: false,
             target_error: None,
+            error_metric: render.error_metric,
             reference: prepared.reference,
             log: Some(log.clone()),
             checkpoint: None,

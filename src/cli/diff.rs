@@ -26,10 +26,11 @@ pub fn run(args: &DiffArgs) -> Result<(), CliError> {
     let err = |m| image_error(&image, &reference, m).map_err(CliError::input);
     let bias = channel_bias(&image, &reference).map_err(CliError::input)?;
     say!(
-        "{:?} {:.5}  relrmse {:.5}  rmse {:.5}  mae {:.5}  bias R {:+.4} G {:+.4} B {:+.4}",
+        "{:?} {:.5}  relrmse {:.5}  relrmse-luminance {:.5}  rmse {:.5}  mae {:.5}  bias R {:+.4} G {:+.4} B {:+.4}",
         args.metric,
         err(args.metric)?,
         err(Metric::Relrmse)?,
+        err(Metric::RelrmseLuminance)?,
         err(Metric::Rmse)?,
         err(Metric::Mae)?,
         bias[0],

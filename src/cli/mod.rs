@@ -177,6 +177,13 @@ pub struct RenderArgs {
     /// Stop once the estimated relative error (at --confidence) is at most this, e.g. 0.02.
     #[arg(long)]
     pub target_error: Option<f64>,
+    /// What the estimated error (progress, log, --target-error) is the relative error of:
+    /// every pixel's R, G and B (rgb, the Cornell reference's metric), or its luminance alone
+    /// (luminance; for scenes whose brightest pixels are saturated colours, such as LEDs seen
+    /// directly, where a channel near zero makes the per-channel figure jump). A --reference
+    /// is measured in the same metric.
+    #[arg(long, value_enum, default_value = "rgb")]
+    pub error_metric: crate::accuracy::ErrorMetric,
     /// Confidence of the error bound that --target-error is checked against.
     #[arg(long, default_value_t = 0.95)]
     pub confidence: f64,
@@ -194,9 +201,11 @@ pub struct RenderArgs {
     /// or a comma list of direct, indirect, caustics, camera-specular, dispersion.
     #[arg(long, default_value = "auto")]
     pub effects: String,
-    /// How often workers publish film snapshots, milliseconds.
-    #[arg(long, default_value_t = 1000)]
-    pub snapshot_interval_ms: u64,
+    /// How often workers publish film snapshots, milliseconds (default 1000; 250 with
+    /// --target-error, so the stop follows the estimate closely). A worker stretches it to
+    /// 100 times its last publish's duration, so publishing stays under 1 % of its time.
+    #[arg(long)]
+    pub snapshot_interval_ms: Option<u64>,
     /// Longest path, in bounces.
     #[arg(long)]
     pub max_depth: Option<u32>,
@@ -209,11 +218,12 @@ pub struct RenderArgs {
     pub no_checkpoint: bool,
     #[arg(long, default_value = "60s")]
     pub checkpoint_every: String,
-    /// How often the coordinator merges the workers' snapshots (at least 50ms). Each merge
-    /// reads every node's snapshot: raise it for many nodes at high resolution (see the
-    /// README's merge overhead model).
-    #[arg(long, default_value = "500ms")]
-    pub merge_every: String,
+    /// How often the coordinator merges the workers' snapshots (at least 50ms; default 500ms,
+    /// 250ms with --target-error). Each merge reads every node's snapshot, and only fresh
+    /// ones are merged: raise it for many nodes at high resolution (see the README's merge
+    /// overhead model).
+    #[arg(long)]
+    pub merge_every: Option<String>,
     /// Run as one rank of an MPI job (`mpirun -np K imphoton render --cluster …`; needs the
     /// `mpi` feature): one rank per NUMA node, rank 0 coordinates.
     #[arg(long)]

@@ -119,6 +119,9 @@ pub(super) fn prepare(args: &RenderArgs, nodes: u32) -> Result<Prepared, CliErro
         },
     };
     let seed = args.seed.or(desc.render.seed).unwrap_or(1);
+    // A halting render stops at the first merge whose bound meets the target: how often
+    // snapshots are published and merged is how late it can stop.
+    let halting = args.target_error.is_some();
     let job = JobDescription {
         version: JOB_VERSION,
         scene,
@@ -129,7 +132,9 @@ pub(super) fn prepare(args: &RenderArgs, nodes: u32) -> Result<Prepared, CliErro
         max_depth: args.max_depth.or(desc.render.max_depth),
         nodes,
         quota_per_node: spp.map(|s| (s as u64).div_ceil(nodes as u64)),
-        snapshot_interval_ms: args.snapshot_interval_ms,
+        snapshot_interval_ms: args
+            .snapshot_interval_ms
+            .unwrap_or(if halting { 250 } else { 1000 }),
         first_phase: 1,
         continues: None,
         effects: crate::effects::EffectsChoice::parse(&args.effects).map_err(CliError::input)?,
@@ -193,9 +198,13 @@ pub(super) fn prepare(args: &RenderArgs, nodes: u32) -> Result<Prepared, CliErro
     }
     let checkpoint_every = parse_duration(&args.checkpoint_every)
         .map_err(|e| CliError::input(format!("--checkpoint-every: {e}")))?;
-    let merge_every = parse_duration(&args.merge_every)
-        .map_err(|e| CliError::input(format!("--merge-every: {e}")))?
-        .max(Duration::from_millis(50));
+    let merge_every = parse_duration(args.merge_every.as_deref().unwrap_or(if halting {
+        "250ms"
+    } else {
+        "500ms"
+    }))
+    .map_err(|e| CliError::input(format!("--merge-every: {e}")))?
+    .max(Duration::from_millis(50));
     let checkpoint = if args.no_checkpoint {
         None
     } else {
@@ -459,6 +468,7 @@ impl Prepared {
             metadata: self.metadata,
             keep_segments: args.keep_segments,
             target_error: self.target_error,
+            error_metric: args.error_metric,
             reference: self.reference,
             log: args.log.clone(),
             checkpoint: self.checkpoint,

@@ -174,14 +174,14 @@ mod tests {
 
     #[test]
     fn snapshots_larger_than_a_thread_share_merge_to_the_exact_sum_of_every_node() {
-        // 301 × 203 pixels: a chunk per core on two or more cores, the last one shorter on
-        // three or four.
+        // 301 × 203 pixels: a chunk per core on two or more cores; on three or four the
+        // chunks are the shortest allowed and the last one shorter still.
         let (width, height) = (301u32, 203u32);
         let values = width as usize * height as usize * VALUES_PER_PIXEL;
         assert!(
             values > 2 * crate::runtime::MIN_CHUNK
-                && !values.is_multiple_of(3)
-                && !values.is_multiple_of(4)
+                && values < 4 * crate::runtime::MIN_CHUNK
+                && !values.is_multiple_of(crate::runtime::MIN_CHUNK)
         );
         let run = RunId::random().unwrap();
         let _cleanup = Cleanup(run);

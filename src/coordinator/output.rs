@@ -2,7 +2,7 @@
 //! and the exposed PNG preview beside it, atomically, with a fallback so a finished render is
 //! never lost; and the live preview rewritten while a render runs.
 
-use crate::accuracy::{FinalFigures, RareEvents, final_figures};
+use crate::accuracy::{ErrorMetric, FinalFigures, RareEvents, final_figures};
 use crate::film::{
     ChosenExposure, ERROR_CHANNEL, Exposure, FilmData, ImageError, ImageMetadata, write_exr,
     write_png,
@@ -37,7 +37,7 @@ pub fn write_result(
     // keeps its safety for rare events.
     write_final_figures(
         out,
-        &final_figures(data, RareEvents::Possible),
+        &final_figures(data, RareEvents::Possible, ErrorMetric::Rgb),
         metadata,
         preview,
     )

@@ -8,8 +8,8 @@ use super::merge::{Merged, Merger};
 use super::output::{Written, write_final_figures, write_preview};
 use super::topology::NodePlan;
 use crate::accuracy::{
-    ConvergenceFit, ErrorEstimate, Metric, error_bound, estimate_error_sampled, final_figures,
-    image_error,
+    ConvergenceFit, ErrorEstimate, ErrorMetric, Metric, error_bound, estimate_error_sampled,
+    final_figures, image_error,
 };
 use crate::film::{Exposure, ImageMetadata};
 use crate::runtime::{JobDescription, SignalWatcher};
@@ -70,6 +70,8 @@ pub struct RenderRequest {
     pub keep_segments: bool,
     /// Stop once the error bound at `confidence` is at most `target` (relative, e.g. 0.02).
     pub target_error: Option<TargetError>,
+    /// The relative error the estimates, the target and the reference's measure are in.
+    pub error_metric: ErrorMetric,
     /// A reference image: every merge also measures the true relative error.
     pub reference: Option<Reference>,
     /// Append one CSV row per merge: time, work, estimated and true error.
@@ -106,6 +108,7 @@ impl RenderRequest {
             metadata: ImageMetadata::default(),
             keep_segments: false,
             target_error: None,
+            error_metric: ErrorMetric::Rgb,
             reference: None,
             log: None,
             checkpoint: None,
@@ -530,7 +533,12 @@ fn drive(
                 tracker.merge_seconds += t.elapsed().as_secs_f64();
                 // The last merge is recorded with the final estimate over every pixel.
                 if !finished {
-                    let error = estimate_error_sampled(&m.film, ESTIMATE_PIXELS, m.rare_events());
+                    let error = estimate_error_sampled(
+                        &m.film,
+                        ESTIMATE_PIXELS,
+                        m.rare_events(),
+                        req.error_metric,
+                    );
                     tracker.record(m, total_seconds(req, start), error);
                 }
             }
@@ -549,7 +557,7 @@ fn drive(
                 && m.has_this_run()
             {
                 last_write = Instant::now();
-                let figures = final_figures(&m.film, m.rare_events());
+                let figures = final_figures(&m.film, m.rare_events(), req.error_metric);
                 let meta = metadata_for(req, m, start, &figures.estimate);
                 let _ = write_final_figures(&req.out, &figures, &meta, None);
             }
@@ -618,7 +626,7 @@ fn drive(
             }
         };
         // The final figures over every pixel, not a sample, with the EXR's error layer.
-        let figures = final_figures(&merged.film, merged.rare_events());
+        let figures = final_figures(&merged.film, merged.rare_events(), req.error_metric);
         tracker.record(&merged, total_seconds(req, start), figures.estimate);
         let written = write_final_figures(
             &req.out,
@@ -798,6 +806,8 @@ struct Tracker {
     fit: ConvergenceFit,
     target: Option<TargetError>,
     reference: Option<Reference>,
+    /// The metric the reference measures the true error in (the estimates' own).
+    true_metric: Metric,
     log: Option<std::io::BufWriter<std::fs::File>>,
     stop_reason: Option<&'static str>,
     merges: u64,
@@ -843,6 +853,7 @@ impl Tracker {
             },
             target: req.target_error,
             reference: req.reference.clone(),
+            true_metric: req.error_metric.true_metric(),
             log,
             stop_reason: None,
             merges: 0,
@@ -867,7 +878,7 @@ impl Tracker {
         self.bound = error_bound(&self.error, self.confidence());
         self.fit.push(seconds, self.bound);
         self.true_error = self.reference.as_ref().and_then(|r| {
-            let e = image_error(&merged.film.to_image(), &r.image, Metric::Relrmse).ok()?;
+            let e = image_error(&merged.film.to_image(), &r.image, self.true_metric).ok()?;
             Some((e * e - r.noise * r.noise).max(0.0).sqrt())
         });
         if let Some(w) = self.log.as_mut() {

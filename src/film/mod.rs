@@ -36,13 +36,17 @@ use crate::util::AtomicF64;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering, fence};
 
 /// Values stored per pixel: Σ R, Σ G, Σ B, Σ R², Σ G², Σ B², count, Σ b, Σ b², where b is
-/// an estimate's `radius_bias`, and Σ ±G, the green values with alternating signs (+ for a
-/// pixel's 1st, 3rd, 5th … estimate): the difference of its two halves' sums.
-pub const VALUES_PER_PIXEL: usize = 10;
+/// an estimate's `radius_bias`, Σ ±G, the green values with alternating signs (+ for a
+/// pixel's 1st, 3rd, 5th … estimate): the difference of its two halves' sums, and the same
+/// two moments of the luminance Y (Σ Y², Σ ±Y; Σ Y is linear in Σ R, G, B), so that the
+/// error can be estimated in luminance too ([`FilmData::luminance`]).
+pub const VALUES_PER_PIXEL: usize = 12;
 const COUNT: usize = 6;
 const DELTA: usize = 7;
 const DELTA_SQ: usize = 8;
 const ALTERNATING_G: usize = 9;
+const Y_SQ: usize = 10;
+const ALTERNATING_Y: usize = 11;
 
 /// Tile edge in pixels: films are written tile by tile.
 pub const TILE: u32 = 32;
@@ -111,6 +115,9 @@ impl TileWriter<'_> {
         let count = v[COUNT].load();
         let sign = if count % 2.0 == 0.0 { 1.0 } else { -1.0 };
         v[ALTERNATING_G].store(v[ALTERNATING_G].load() + sign * rgb[1] as f64);
+        let y = luminance_of(rgb.map(f64::from));
+        v[Y_SQ].store(v[Y_SQ].load() + y * y);
+        v[ALTERNATING_Y].store(v[ALTERNATING_Y].load() + sign * y);
         v[COUNT].store(count + 1.0);
         if radius_bias != 0.0 {
             let d = radius_bias as f64;
@@ -329,6 +336,13 @@ impl Film {
     }
 }
 
+/// Rec.709 luminance of linear RGB in f64 (the weights of [`crate::spectral::luminance_of_rgb`]).
+#[inline]
+fn luminance_of(rgb: [f64; 3]) -> f64 {
+    let w = crate::spectral::REC709_LUMINANCE;
+    w[0] as f64 * rgb[0] + w[1] as f64 * rgb[1] + w[2] as f64 * rgb[2]
+}
+
 /// Unbiased sample variance of one estimate in channel `c` of a pixel's accumulators `v`,
 /// which hold `n` ≥ 2 estimates.
 #[inline]
@@ -429,6 +443,127 @@ mod values_as_bytes {
     }
 }
 
+/// A film as its error estimates read it: its colour channels, or its luminance Y in place of
+/// each of R, G and B (from the luminance's own sum of squares and halves, so its noise is
+/// the luminance's, not a bound from the channels'). The per-channel relative error of the
+/// luminance form is the luminance's relative error, with ε from the mean luminance, so one
+/// estimator serves both. Measuring in luminance matters where a bright pixel has a colour
+/// channel near zero (a narrow-band LED seen directly, whose red and blue are nearly 0): its
+/// per-channel relative error is its absolute error against ε, and a few such pixels then
+/// decide the whole per-channel figure.
+#[derive(Clone, Copy, Debug)]
+pub struct FilmView<'a> {
+    pub data: &'a FilmData,
+    luminance: bool,
+}
+
+impl FilmView<'_> {
+    pub fn width(&self) -> u32 {
+        self.data.width
+    }
+
+    pub fn height(&self) -> u32 {
+        self.data.height
+    }
+
+    pub fn pixel_count(&self) -> usize {
+        self.data.pixel_count()
+    }
+
+    /// Whether this is the luminance form.
+    pub fn is_luminance(&self) -> bool {
+        self.luminance
+    }
+
+    #[inline]
+    pub fn count(&self, index: usize) -> f64 {
+        self.data.count(index)
+    }
+
+    /// [`FilmData::mean`], or the luminance of it in every channel.
+    #[inline]
+    pub fn mean(&self, index: usize) -> [f32; 3] {
+        let m = self.data.mean(index);
+        if self.luminance {
+            [crate::spectral::luminance_of_rgb(m); 3]
+        } else {
+            m
+        }
+    }
+
+    /// [`FilmData::estimate_variance`], or the luminance's in every channel.
+    #[inline]
+    pub fn estimate_variance(&self, index: usize) -> [f64; 3] {
+        if !self.luminance {
+            return self.data.estimate_variance(index);
+        }
+        let v = self.data.pixel(index);
+        let n = v[COUNT];
+        if n < 2.0 {
+            return [f64::INFINITY; 3];
+        }
+        let (sum, squares, _) = luminance_sums(v);
+        [((squares - sum * sum / n) / (n - 1.0)).max(0.0); 3]
+    }
+
+    /// [`FilmData::green_variance_of_mean`], or the luminance's.
+    #[inline]
+    pub fn green_variance_of_mean(&self, index: usize) -> f64 {
+        if !self.luminance {
+            return self.data.green_variance_of_mean(index);
+        }
+        let n = self.data.count(index);
+        if n < 2.0 {
+            return f64::INFINITY;
+        }
+        self.estimate_variance(index)[1] / n
+    }
+
+    /// [`FilmData::half_difference_variance_g`], or the luminance's.
+    #[inline]
+    pub fn half_difference_variance_g(&self, index: usize) -> Option<f64> {
+        if !self.luminance {
+            return self.data.half_difference_variance_g(index);
+        }
+        let v = self.data.pixel(index);
+        let (sum, _, alternating) = luminance_sums(v);
+        half_difference_variance(sum, alternating, v[COUNT])
+    }
+
+    #[inline]
+    pub fn radius_bias(&self, index: usize) -> (f64, f64) {
+        self.data.radius_bias(index)
+    }
+
+    /// The mean image of this form.
+    pub fn to_image(&self) -> RgbImage {
+        RgbImage {
+            width: self.data.width,
+            height: self.data.height,
+            pixels: (0..self.pixel_count()).map(|i| self.mean(i)).collect(),
+        }
+    }
+}
+
+/// A pixel's luminance sum, sum of squares and alternating sum.
+#[inline]
+fn luminance_sums(v: &[f64]) -> (f64, f64, f64) {
+    (luminance_of([v[0], v[1], v[2]]), v[Y_SQ], v[ALTERNATING_Y])
+}
+
+/// `(m₁ − m₂)² n₁ n₂ / n²` from a channel's sum and alternating sum over `n` estimates
+/// ([`FilmData::half_difference_variance_g`]).
+#[inline]
+fn half_difference_variance(sum: f64, alternating: f64, n: f64) -> Option<f64> {
+    if n < 2.0 {
+        return None;
+    }
+    let first = (n / 2.0).ceil();
+    let second = n - first;
+    let difference = 0.5 * (sum + alternating) / first - 0.5 * (sum - alternating) / second;
+    Some(difference * difference * first * second / (n * n))
+}
+
 impl FilmData {
     pub fn new(width: u32, height: u32) -> Self {
         Self {
@@ -522,15 +657,7 @@ impl FilmData {
     #[inline]
     pub fn half_difference_variance_g(&self, index: usize) -> Option<f64> {
         let v = self.pixel(index);
-        let n = v[COUNT];
-        if n < 2.0 {
-            return None;
-        }
-        let first = (n / 2.0).ceil();
-        let second = n - first;
-        let difference =
-            0.5 * (v[1] + v[ALTERNATING_G]) / first - 0.5 * (v[1] - v[ALTERNATING_G]) / second;
-        Some(difference * difference * first * second / (n * n))
+        half_difference_variance(v[1], v[ALTERNATING_G], v[COUNT])
     }
 
     /// Mean radius-bias sample of pixel `index` and the sample variance of one sample
@@ -544,6 +671,22 @@ impl FilmData {
         }
         let mean = v[DELTA] / n;
         (mean, ((v[DELTA_SQ] - v[DELTA] * mean) / (n - 1.0)).max(0.0))
+    }
+
+    /// This film's colour channels, as error estimates read them.
+    pub fn colour(&self) -> FilmView<'_> {
+        FilmView {
+            data: self,
+            luminance: false,
+        }
+    }
+
+    /// This film's luminance Y in place of each colour channel ([`FilmView`]).
+    pub fn luminance(&self) -> FilmView<'_> {
+        FilmView {
+            data: self,
+            luminance: true,
+        }
     }
 
     /// Total estimates over all pixels.
@@ -616,6 +759,48 @@ mod tests {
     }
 
     #[test]
+    fn the_luminance_view_has_the_moments_of_the_estimates_luminance() {
+        // A green LED: red and blue swing about 0 while the luminance barely moves.
+        let estimates = [
+            [0.02f32, 1.0, -0.01],
+            [-0.03, 1.1, 0.02],
+            [0.01, 0.9, 0.0],
+            [-0.02, 1.05, -0.02],
+            [0.04, 0.95, 0.01],
+        ];
+        let film = Film::new(2, 1);
+        for rgb in estimates {
+            film.write_tile(0, |w| w.add(1, 0, rgb, 0.25));
+        }
+        let data = film.snapshot();
+        let view = data.luminance();
+        let y: Vec<f64> = estimates
+            .iter()
+            .map(|&e| crate::spectral::luminance_of_rgb(e) as f64)
+            .collect();
+        let n = y.len() as f64;
+        let mean = y.iter().sum::<f64>() / n;
+        let variance = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        // Halves: the 1st, 3rd and 5th against the 2nd and 4th.
+        let (odd, even) = ((y[0] + y[2] + y[4]) / 3.0, (y[1] + y[3]) / 2.0);
+        let halves = (odd - even).powi(2) * 3.0 * 2.0 / (n * n);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1e-9);
+        assert!(view.is_luminance() && !data.colour().is_luminance());
+        for c in 0..3 {
+            assert!(close(view.mean(1)[c] as f64, mean));
+            assert!(close(view.estimate_variance(1)[c], variance));
+        }
+        assert!(close(view.green_variance_of_mean(1), variance / n));
+        assert!(close(view.half_difference_variance_g(1).unwrap(), halves));
+        assert_eq!(view.radius_bias(1), data.radius_bias(1));
+        assert_eq!(view.count(1), 5.0);
+        // The colour view is the film itself; a pixel without estimates has none either way.
+        assert_eq!(data.colour().mean(1), data.mean(1));
+        assert_eq!(view.half_difference_variance_g(0), None);
+        assert_eq!(view.mean(0), [0.0; 3]);
+    }
+
+    #[test]
     fn halves_of_a_pixels_estimates_give_the_variance_of_its_mean() {
         let film = Film::new(1, 1);
         for g in [1.0f32, 3.0, 2.0, 6.0] {
@@ -675,9 +860,9 @@ mod tests {
         }
         let mut merged = a.snapshot();
         merged.merge(&b.snapshot()).unwrap();
-        // Every accumulator but the alternating sum, which each film alternates on its own.
+        // Every accumulator but the alternating sums, which each film alternates on its own.
         let (merged_values, all_values) = (merged.pixel(1), all.snapshot().values);
-        for k in (0..VALUES_PER_PIXEL).filter(|&k| k != ALTERNATING_G) {
+        for k in (0..VALUES_PER_PIXEL).filter(|&k| k != ALTERNATING_G && k != ALTERNATING_Y) {
             assert_eq!(
                 merged_values[k],
                 all_values[VALUES_PER_PIXEL + k],
@@ -726,7 +911,11 @@ mod tests {
         let mut raw = vec![0.0f32; 3 * 2 * VALUES_PER_PIXEL];
         film.snapshot_f32(&mut raw);
         let back = FilmData::from_f32(3, 2, &raw).unwrap();
-        assert_eq!(back, film.snapshot());
+        let mut rounded = film.snapshot();
+        for v in &mut rounded.values {
+            *v = *v as f32 as f64;
+        }
+        assert_eq!(back, rounded);
         assert!(FilmData::from_f32(3, 3, &raw).is_none());
     }
 

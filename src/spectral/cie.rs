@@ -56,6 +56,9 @@ pub fn rgb_to_xyz(rgb: [f32; 3]) -> [f32; 3] {
     mat3(&RGB_TO_XYZ, rgb)
 }
 
+/// The weights of R, G and B in [`luminance_of_rgb`].
+pub const REC709_LUMINANCE: [f32; 3] = RGB_TO_XYZ[1];
+
 /// Relative luminance Y of a linear Rec.709 colour.
 #[inline]
 pub fn luminance_of_rgb(rgb: [f32; 3]) -> f32 {

@@ -12,8 +12,8 @@ mod tables;
 mod uplift;
 
 pub use cie::{
-    CIE_Y_INTEGRAL, LUMINOUS_EFFICACY, XyzWeights, cie_xyz, luminance_of_rgb, rgb_to_xyz,
-    spectrum_to_xyz, xyz_to_rgb,
+    CIE_Y_INTEGRAL, LUMINOUS_EFFICACY, REC709_LUMINANCE, XyzWeights, cie_xyz, luminance_of_rgb,
+    rgb_to_xyz, spectrum_to_xyz, xyz_to_rgb,
 };
 pub use conductors::Metal;
 pub use sampled::{LAMBDA_MAX, LAMBDA_MIN, N_WAVELENGTHS, SampledSpectrum, Wavelengths};
