@@ -324,9 +324,10 @@ pub struct ImphotonArgs {
     /// Phases between the meetings where masks are re-dealt.
     #[arg(long, default_value_t = 4)]
     pub sync_every: u64,
-    /// Light paths per phase for the whole process if every pixel saw a surface (default: one
-    /// per pixel); a phase traces this times the share of pixels whose camera paths leave
-    /// imphotons, so pixels that see nothing ask for no light paths.
+    /// Light paths per phase for the whole process if every pixel saw a surface (default: two
+    /// per pixel with `--estimator mis`, one with `seed`, the paper's); a phase traces this
+    /// times the share of pixels whose camera paths leave imphotons, so pixels that see
+    /// nothing ask for no light paths.
     #[arg(long)]
     pub photons_per_phase: Option<u64>,
     #[arg(long, value_enum, default_value = "three-level")]

@@ -201,6 +201,22 @@ pub fn default_radius_scale(scene_has_caustics: bool) -> f32 {
         CAUSTIC_FREE_RADIUS_SCALE
     }
 }
+/// Light paths per phase per pixel that leaves an imphoton, by default: 2 for `mis`, whose
+/// merges take the light paths' share of the work where they sample better than camera paths
+/// (more light paths lower merging's variance and move weight to it), 1 for `seed`, the
+/// paper's workload (`bench scaling`). Measured 2026-12-18 (Intel Xeon, 2 vCPUs; README,
+/// "Light paths per phase"): on the Cornell box 256² 2 per pixel lowered the true error at
+/// 120 s by 14 / 6 / 2.5 % in three seeds and at 200 s by 6 % (4 per pixel: the same as 2),
+/// the glass-sphere caustic at 90 s 3.21 % against 3.35 %, the window room's estimate at 30 s
+/// 5.36 % against 5.47 %, and the light-guide booth's seed-to-seed figure stayed within its
+/// run-to-run spread; half a path per pixel raised the Cornell box's error by 13 %.
+pub fn default_light_paths_per_pixel(estimator: Estimator) -> u64 {
+    match estimator {
+        Estimator::Mis => 2,
+        Estimator::Seed => 1,
+    }
+}
+
 /// Radius reduction α: Knaus and Zwicker's asymptotically best 2/3 for the mean squared error.
 pub const DEFAULT_ALPHA: f32 = 2.0 / 3.0;
 

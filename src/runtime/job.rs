@@ -250,7 +250,9 @@ impl JobDescription {
             groups: g,
             threads_per_group: t,
             sync_every: (*sync_every).max(1),
-            photons_per_phase: photons_per_phase.unwrap_or(w * h).max(1),
+            photons_per_phase: photons_per_phase
+                .unwrap_or(w * h * crate::integrator::default_light_paths_per_pixel(*estimator))
+                .max(1),
             camera_paths: 1,
             max_depth: self.max_depth.unwrap_or(PathSettings::default().max_depth),
             seed: self.node_seed(node, generation),
