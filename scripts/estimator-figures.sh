@@ -48,10 +48,13 @@ if step 2; then
     cat "$out/caustic/convergence.md"
 fi
 
-# 3. The light-guide booth: two 60 s renders with different seeds, and their estimate logs.
+# 3. The light-guide booth: two 60 s renders with different seeds, and their estimate logs,
+# estimated in luminance (the metric changes only the estimate: per channel a few LED pixels
+# with a colour channel near zero make it jump; README, "The error in luminance").
 if step 3; then
     for s in 1 2; do
         "$bin" render scenes/light-guides/scene-d65.toml --time 60s --seed "$s" \
+            --error-metric luminance \
             --out "$out/booth-seed$s.exr" --log "$out/booth-seed$s.csv" --no-checkpoint -q
     done
 fi
