@@ -8,8 +8,7 @@ mod common;
 
 use common::*;
 use imphoton::accuracy::{
-    ErrorMetric, Metric, RareEvents, error_bound, estimate_error_sampled, estimate_error_with,
-    image_error,
+    ErrorMetric, RareEvents, error_bound, estimate_error_sampled, image_error,
 };
 use imphoton::coordinator::{Machine, Reference, RenderRequest, TargetError, Workers, coordinate};
 use imphoton::film::{FilmData, RgbImage, read_exr_rgb};
@@ -42,33 +41,20 @@ fn cornell(res: u32) -> SceneDesc {
     d
 }
 
-/// (true error with the reference's noise removed, estimated error). `rare`: as a render of
-/// the scene estimates it (the workers' effects analysis: Cornell box `Absent`, caustic
-/// `Possible`).
+/// (true error with the reference's noise removed, estimated error), both in `metric`.
+/// `rare`: as a render of the scene estimates it (the workers' effects analysis: Cornell box
+/// `Absent`, caustic `Possible`).
 fn true_and_estimated(
     data: &FilmData,
     reference: &RgbImage,
     reference_noise: f64,
     rare: RareEvents,
+    metric: ErrorMetric,
 ) -> (f64, f64) {
-    let e = image_error(&data.to_image(), reference, Metric::Relrmse).expect("same size");
+    let e = image_error(&data.to_image(), reference, metric.true_metric()).expect("same size");
     (
         (e * e - reference_noise * reference_noise).max(0.0).sqrt(),
-        estimate_error_with(data, rare).relative,
-    )
-}
-
-/// [`true_and_estimated`] of the luminance alone (`--error-metric luminance`).
-fn true_and_estimated_luminance(
-    data: &FilmData,
-    reference: &RgbImage,
-    reference_noise: f64,
-    rare: RareEvents,
-) -> (f64, f64) {
-    let e = image_error(&data.to_image(), reference, Metric::RelrmseLuminance).expect("same size");
-    (
-        (e * e - reference_noise * reference_noise).max(0.0).sqrt(),
-        estimate_error_sampled(data, usize::MAX, rare, ErrorMetric::Luminance).relative,
+        estimate_error_sampled(data, usize::MAX, rare, metric).relative,
     )
 }
 
@@ -83,6 +69,24 @@ fn assert_within_factor_two(what: &str, truth: f64, estimate: f64) {
     );
 }
 
+/// [`assert_within_factor_two`] for `data` per channel and in luminance, each against the
+/// reference with its own noise (`noise`: per channel, luminance).
+fn assert_calibrated_in_both_metrics(
+    what: &str,
+    data: &FilmData,
+    reference: &RgbImage,
+    noise: [f64; 2],
+    rare: RareEvents,
+) {
+    for (metric, noise) in [ErrorMetric::Rgb, ErrorMetric::Luminance]
+        .into_iter()
+        .zip(noise)
+    {
+        let (t, e) = true_and_estimated(data, reference, noise, rare, metric);
+        assert_within_factor_two(&format!("{what} ({metric:?})"), t, e);
+    }
+}
+
 #[test]
 fn cornell_error_estimates_are_within_a_factor_of_two_early_and_late() {
     let res = 64;
@@ -95,23 +99,23 @@ fn cornell_error_estimates_are_within_a_factor_of_two_early_and_late() {
         // The radius of the default 256² render, in scene units.
         job.radius.initial = initial_radius(&world, 0.5);
         let data = render_imphoton_film(&desc, job);
-        let (t, e) = true_and_estimated(&data, &reference, noise, RareEvents::Absent);
-        assert_within_factor_two(&format!("cornell imphoton, {phases} phases"), t, e);
-        let (t, e) =
-            true_and_estimated_luminance(&data, &reference, luminance_noise, RareEvents::Absent);
-        assert_within_factor_two(
-            &format!("cornell imphoton luminance, {phases} phases"),
-            t,
-            e,
+        assert_calibrated_in_both_metrics(
+            &format!("cornell imphoton, {phases} phases"),
+            &data,
+            &reference,
+            [noise, luminance_noise],
+            RareEvents::Absent,
         );
     }
     for (spp, seed) in [(16u32, 41u64), (128, 42)] {
         let data = render_path_film(&desc, spp, seed, 2);
-        let (t, e) = true_and_estimated(&data, &reference, noise, RareEvents::Absent);
-        assert_within_factor_two(&format!("cornell path, {spp} spp"), t, e);
-        let (t, e) =
-            true_and_estimated_luminance(&data, &reference, luminance_noise, RareEvents::Absent);
-        assert_within_factor_two(&format!("cornell path luminance, {spp} spp"), t, e);
+        assert_calibrated_in_both_metrics(
+            &format!("cornell path, {spp} spp"),
+            &data,
+            &reference,
+            [noise, luminance_noise],
+            RareEvents::Absent,
+        );
     }
 }
 
@@ -129,15 +133,14 @@ fn caustic_error_estimates_are_within_a_factor_of_two_early_and_late() {
     // other seeds give 0.35); the estimate (0.38) stays within the factor of 2.
     for (phases, seed) in [(16u64, 51u64), (64, 52), (256, 53)] {
         let data = render_imphoton_film(&desc, imphoton_job(2, 1, phases, seed, Mode::ThreeLevel));
-        let (t, e) = true_and_estimated(&data, &reference, noise, RareEvents::Possible);
-        assert_within_factor_two(&format!("caustic imphoton, {phases} phases"), t, e);
         // The reference's luminance noise is not measured; its per-channel figure is the
         // larger, and subtracting more makes the check the stricter for an over-estimate.
-        let (t, e) = true_and_estimated_luminance(&data, &reference, noise, RareEvents::Possible);
-        assert_within_factor_two(
-            &format!("caustic imphoton luminance, {phases} phases"),
-            t,
-            e,
+        assert_calibrated_in_both_metrics(
+            &format!("caustic imphoton, {phases} phases"),
+            &data,
+            &reference,
+            [noise, noise],
+            RareEvents::Possible,
         );
     }
 }
@@ -218,8 +221,13 @@ fn target_error_stops_renders_whose_true_error_meets_the_target() {
         // The Cornell box has no caustics: its workers say so, and the estimate trusts the
         // halves of each pixel's estimates alone.
         assert_eq!(outcome.merged.rare_events(), RareEvents::Absent);
-        let (truth, _) =
-            true_and_estimated(&outcome.merged.film, &reference, noise, RareEvents::Absent);
+        let (truth, _) = true_and_estimated(
+            &outcome.merged.film,
+            &reference,
+            noise,
+            RareEvents::Absent,
+            ErrorMetric::Rgb,
+        );
         assert!(
             error_bound(&outcome.status.error, CONFIDENCE) <= TARGET * 1.0001 || truth <= TARGET
         );

@@ -633,14 +633,6 @@ impl ErrorMetric {
             Self::Luminance => super::Metric::RelrmseLuminance,
         }
     }
-
-    /// Its name on the command line and in logs.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Rgb => "rgb",
-            Self::Luminance => "luminance",
-        }
-    }
 }
 
 /// The image's estimated relative RMS error, split into noise and bias. The squared-bias

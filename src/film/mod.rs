@@ -347,7 +347,13 @@ fn luminance_of(rgb: [f64; 3]) -> f64 {
 /// which hold `n` ≥ 2 estimates.
 #[inline]
 fn channel_variance(v: &[f64], c: usize, n: f64) -> f64 {
-    ((v[3 + c] - v[c] * v[c] / n) / (n - 1.0)).max(0.0)
+    sample_variance(v[c], v[3 + c], n)
+}
+
+/// Unbiased sample variance of `n` ≥ 2 values from their sum and sum of squares.
+#[inline]
+fn sample_variance(sum: f64, squares: f64, n: f64) -> f64 {
+    ((squares - sum * sum / n) / (n - 1.0)).max(0.0)
 }
 
 /// Accumulators as plain numbers: what snapshots, merges, checkpoints and outputs work on.
@@ -453,7 +459,7 @@ mod values_as_bytes {
 /// decide the whole per-channel figure.
 #[derive(Clone, Copy, Debug)]
 pub struct FilmView<'a> {
-    pub data: &'a FilmData,
+    data: &'a FilmData,
     luminance: bool,
 }
 
@@ -503,7 +509,7 @@ impl FilmView<'_> {
             return [f64::INFINITY; 3];
         }
         let (sum, squares, _) = luminance_sums(v);
-        [((squares - sum * sum / n) / (n - 1.0)).max(0.0); 3]
+        [sample_variance(sum, squares, n); 3]
     }
 
     /// [`FilmData::green_variance_of_mean`], or the luminance's.
@@ -512,11 +518,8 @@ impl FilmView<'_> {
         if !self.luminance {
             return self.data.green_variance_of_mean(index);
         }
-        let n = self.data.count(index);
-        if n < 2.0 {
-            return f64::INFINITY;
-        }
-        self.estimate_variance(index)[1] / n
+        // Infinite with fewer than 2 estimates, as the variance is.
+        self.estimate_variance(index)[1] / self.count(index)
     }
 
     /// [`FilmData::half_difference_variance_g`], or the luminance's.
