@@ -12,20 +12,24 @@
 //! `β·f(wo, wi)·β_L` to the pixel of every compatible imphoton within radius `r`; the caller
 //! divides by `π r² N_L` later.
 //!
-//! Near the edge of its surface an imphoton's disc is clipped by the edge's line (see
-//! `world::SurfaceBoundaries`): light vertices beyond it do not count, and the imphoton's
-//! weight carries `π r² / A`, A the clipped disc's area, so the estimate stays unbiased for
-//! locally uniform irradiance instead of darkening a band of width r along every edge.
+//! Near the edges of its surface an imphoton's disc is clipped to the part on its surface
+//! (`world::ClipRegion`: up to two lines, and a shrunk radius where a third edge comes
+//! nearer): light vertices beyond do not count, and the imphoton's weight carries `π r² / A`,
+//! A the region's area, so the estimate stays unbiased for locally uniform irradiance
+//! instead of darkening a band of width r along every edge.
 //!
 //! Building is a parallel counting sort the threads of a group run together between
 //! barriers: [`ImphotonMap::count`] (each thread its own imphotons), one
 //! [`ImphotonMap::prefix_sum`], then [`ImphotonMap::scatter`]. Records live in atomics so
 //! threads can write disjoint slots without locks or `unsafe`; relaxed loads and stores are
-//! plain moves. Memory: 48 bytes per record plus 4 bytes per hash bucket (≤ 2 per record),
+//! plain moves. Memory: 64 bytes per record (16 of them read only for an imphoton clipped
+//! twice) plus 4 bytes per hash bucket (≤ 2 per record),
 //! and 12 bytes more per record in a map built for glossy imphotons
 //! ([`ImphotonMap::with_glossy`]; a scene without them does not pay for it).
 
 use crate::util::Vec3;
+pub use crate::world::clipped_disc_area;
+use crate::world::{CLIP_LATTICE, ClipLine, ClipRegion};
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// Imphotons whose facing geometric normals differ by more than this (cosine) from the
@@ -48,12 +52,10 @@ pub struct Imphoton {
     /// Pixel index, possibly or-ed with [`SECONDARY_TERMINATED`].
     pub pixel_and_flags: u32,
     /// Camera throughput times BSDF value, per wavelength of the phase (times the clipped
-    /// disc's area gain when clipped).
+    /// disc's area gain `π r² / A` when clipped).
     pub weight: [f32; 4],
-    /// Unit in-plane direction towards the nearest surface edge within the radius, and the
-    /// distance to that edge's line; `f32::INFINITY` when no edge is that close.
-    pub clip_outward: Vec3,
-    pub clip_distance: f32,
+    /// The part of its disc on its surface (radius ≤ the map's).
+    pub clip: ClipRegion,
     /// For an imphoton on a non-Lambertian surface (its weight is `β` alone): what evaluating
     /// its BSDF at gather time needs.
     pub glossy: Option<GlossyRecord>,
@@ -72,7 +74,7 @@ pub struct GlossyRecord {
 
 /// Flag bit (in the pixel word) of an imphoton whose BSDF is evaluated at gather time.
 const GLOSSY: u32 = 1 << 30;
-const PIXEL_MASK_NO_GLOSSY: u32 = !(SECONDARY_TERMINATED | GLOSSY);
+const PIXEL_MASK: u32 = !(SECONDARY_TERMINATED | GLOSSY | CLIPPED_TWICE);
 
 /// Texture coordinates into 2×16 bits: the fraction in [0, 1) (textures repeat), ≈ 1.5e-5.
 #[inline]
@@ -92,29 +94,14 @@ fn uv_decode(bits: u32) -> [f32; 2] {
     ]
 }
 
-/// The factor `π r² / A` an imphoton's weight carries when its disc of `radius` is clipped by
-/// a line `distance` away (A: [`clipped_disc_area`]); 1 for a line beyond the radius.
-#[inline]
-pub fn clip_area_gain(radius: f32, distance: f32) -> f32 {
-    std::f32::consts::PI * radius * radius / clipped_disc_area(radius, distance)
-}
-
-/// Area of the part of a disc of `radius` on its centre's side of a line `distance` away.
-#[inline]
-pub fn clipped_disc_area(radius: f32, distance: f32) -> f32 {
-    let full = std::f32::consts::PI * radius * radius;
-    if !(distance < radius) {
-        return full;
-    }
-    let d = distance.max(0.0);
-    let cap = radius * radius * (d / radius).acos() - d * (radius * radius - d * d).sqrt();
-    full - cap
-}
+/// Flag bit (in the pixel word) of an imphoton whose region has two lines: its second line,
+/// radius and areas are in its [`ClipRecord`].
+const CLIPPED_TWICE: u32 = 1 << 29;
 
 impl Imphoton {
     #[inline]
     pub fn pixel(&self) -> u32 {
-        self.pixel_and_flags & PIXEL_MASK_NO_GLOSSY
+        self.pixel_and_flags & PIXEL_MASK
     }
 }
 
@@ -149,10 +136,17 @@ pub fn oct_decode(bits: u32) -> Vec3 {
 #[repr(C, align(16))]
 struct ScanRecord([AtomicU32; 4]);
 
-/// The rest of a record: shading normal (octahedral), pixel, weight 4, clip direction
-/// (octahedral) and distance; aligned so that one record is one half of a cache line.
+/// The rest of a record: shading normal (octahedral), pixel, weight 4, the first clip line's
+/// direction (octahedral) and distance; aligned so that one record is one half of a cache line.
 #[repr(C, align(32))]
 struct PayloadRecord([AtomicU32; 8]);
+
+/// The clip side of a record, for an imphoton clipped twice: second line's direction
+/// (octahedral), its distance and the region's radius as 16-bit fractions of the map's
+/// radius ([`CLIP_LATTICE`]), the region's area and its inner share (area over twice the
+/// area at radius/√2).
+#[repr(C, align(16))]
+struct ClipRecord([AtomicU32; 4]);
 
 /// The glossy side of a record: outgoing direction (octahedral), material, texture
 /// coordinates ([`uv_encode`]).
@@ -182,6 +176,7 @@ pub struct Visit {
 pub struct ImphotonMap {
     positions: Vec<ScanRecord>,
     payload: Vec<PayloadRecord>,
+    clips: Vec<ClipRecord>,
     /// One per record in a map built for glossy imphotons, else empty.
     glossy: Vec<GlossyPayload>,
     /// `starts[h]..starts[h+1]` are the records of bucket `h` once built.
@@ -214,6 +209,9 @@ impl ImphotonMap {
             payload: (0..capacity)
                 .map(|_| PayloadRecord(std::array::from_fn(|_| AtomicU32::new(0))))
                 .collect(),
+            clips: (0..capacity)
+                .map(|_| ClipRecord(std::array::from_fn(|_| AtomicU32::new(0))))
+                .collect(),
             glossy: (0..if glossy { capacity } else { 0 })
                 .map(|_| GlossyPayload(std::array::from_fn(|_| AtomicU32::new(0))))
                 .collect(),
@@ -244,7 +242,7 @@ impl ImphotonMap {
     /// Bytes of storage per record at full capacity.
     pub fn bytes_per_imphoton(&self) -> f64 {
         let records = self.positions.len();
-        let record = size_of::<ScanRecord>() + size_of::<PayloadRecord>();
+        let record = size_of::<ScanRecord>() + size_of::<PayloadRecord>() + size_of::<ClipRecord>();
         (records * record + self.glossy.len() * size_of::<GlossyPayload>() + self.starts.len() * 4)
             as f64
             / records as f64
@@ -315,6 +313,7 @@ impl ImphotonMap {
     /// Afterwards `starts[h]` is the end of bucket h (the start of h + 1).
     pub fn scatter(&self, local: &[Imphoton]) {
         let inv = 1.0 / self.cell_size();
+        let radius = self.radius();
         for imp in local {
             let b = self.bucket_of(imp.position, inv) as usize;
             let slot = self.starts[b].fetch_add(1, Relaxed) as usize;
@@ -350,6 +349,23 @@ impl ImphotonMap {
                     w.store(v, Relaxed);
                 }
             }
+            let [first, second] = imp.clip.lines;
+            if second != ClipLine::NONE
+                && let Some(side) = self.clips.get(slot)
+            {
+                pixel_and_flags |= CLIPPED_TWICE;
+                let lattice =
+                    |v: f32| ((v / radius * CLIP_LATTICE).round() as u32).min(CLIP_LATTICE as u32);
+                let clip = &imp.clip;
+                for (w, v) in side.0.iter().zip([
+                    oct_encode(second.outward),
+                    lattice(second.distance) | (lattice(clip.radius) << 16),
+                    clip.area.to_bits(),
+                    (clip.area / (2.0 * clip.inner_area)).to_bits(),
+                ]) {
+                    w.store(v, Relaxed);
+                }
+            }
             let words = [
                 oct_encode(imp.shading_normal),
                 pixel_and_flags,
@@ -357,8 +373,8 @@ impl ImphotonMap {
                 imp.weight[1].to_bits(),
                 imp.weight[2].to_bits(),
                 imp.weight[3].to_bits(),
-                oct_encode(imp.clip_outward),
-                imp.clip_distance.to_bits(),
+                oct_encode(first.outward),
+                first.distance.to_bits(),
             ];
             for (w, v) in rec.0.iter().zip(words) {
                 w.store(v, Relaxed);
@@ -380,7 +396,7 @@ impl ImphotonMap {
     /// Visits every imphoton within the radius of `y` whose surface agrees with the querying
     /// one (`normal`: the geometric normal at `y` turned towards the incoming light `wi`) and
     /// which the light can reach (`wi` above its shading hemisphere), on the imphoton's side of
-    /// its clip line. Calls `visit` with each ([`Visit`]). Returns how many it visited.
+    /// its clip region. Calls `visit` with each ([`Visit`]). Returns how many it visited.
     #[inline]
     pub fn gather(&self, y: Vec3, normal: Vec3, wi: Vec3, mut visit: impl FnMut(Visit)) -> u32 {
         let r2 = f32::from_bits(self.radius2_bits.load(Relaxed));
@@ -425,26 +441,59 @@ impl ImphotonMap {
                         if wi.dot(shading_normal) <= 0.0 {
                             continue;
                         }
-                        let clip = f32::from_bits(rec[7].load(Relaxed));
-                        let clipped = clip < r;
-                        if clipped && (y - p).dot(oct_decode(rec[6].load(Relaxed))) > clip {
-                            continue;
-                        }
-                        let area = if clipped {
-                            clipped_disc_area(r, clip)
-                        } else {
-                            std::f32::consts::PI * r2
+                        let word = rec[1].load(Relaxed);
+                        let offset = y - p;
+                        // Decoded only where it cuts: most imphotons are far from edges.
+                        let first_distance = f32::from_bits(rec[7].load(Relaxed));
+                        let first = || ClipLine {
+                            outward: oct_decode(rec[6].load(Relaxed)),
+                            distance: first_distance,
                         };
-                        let inner = if 2.0 * d2 >= r2 {
-                            0.0
-                        } else if clipped {
-                            area / (2.0
-                                * clipped_disc_area(r * std::f32::consts::FRAC_1_SQRT_2, clip))
+                        let (area, inner) = if word & CLIPPED_TWICE == 0 {
+                            let clipped = first_distance < r;
+                            if clipped && !first().keeps(offset) {
+                                continue;
+                            }
+                            let area = if clipped {
+                                clipped_disc_area(r, first_distance)
+                            } else {
+                                std::f32::consts::PI * r2
+                            };
+                            let inner = if 2.0 * d2 >= r2 {
+                                0.0
+                            } else if clipped {
+                                area / (2.0
+                                    * clipped_disc_area(
+                                        r * std::f32::consts::FRAC_1_SQRT_2,
+                                        first_distance,
+                                    ))
+                            } else {
+                                1.0
+                            };
+                            (area, inner)
                         } else {
-                            1.0
+                            let side = &self.clips[start + k].0;
+                            let lengths = side[1].load(Relaxed);
+                            let step = r / CLIP_LATTICE;
+                            let radius = (lengths >> 16) as f32 * step;
+                            let second = ClipLine {
+                                outward: oct_decode(side[0].load(Relaxed)),
+                                distance: (lengths & 0xFFFF) as f32 * step,
+                            };
+                            if d2 >= radius * radius
+                                || !first().keeps(offset)
+                                || !second.keeps(offset)
+                            {
+                                continue;
+                            }
+                            let inner = if 2.0 * d2 >= radius * radius {
+                                0.0
+                            } else {
+                                f32::from_bits(side[3].load(Relaxed))
+                            };
+                            (f32::from_bits(side[2].load(Relaxed)), inner)
                         };
                         let weight = [2, 3, 4, 5].map(|k| f32::from_bits(rec[k].load(Relaxed)));
-                        let word = rec[1].load(Relaxed);
                         let glossy = if word & GLOSSY != 0 {
                             self.glossy.get(start + k).map(|side| GlossyRecord {
                                 wo: oct_decode(side.0[0].load(Relaxed)),
@@ -455,7 +504,7 @@ impl ImphotonMap {
                             None
                         };
                         visit(Visit {
-                            pixel_and_flags: word & !GLOSSY,
+                            pixel_and_flags: word & !(GLOSSY | CLIPPED_TWICE),
                             weight,
                             normal: n,
                             shading_normal,

@@ -18,8 +18,7 @@ fn random_imphotons(rng: &mut Rng, n: usize) -> Vec<Imphoton> {
                 shading_normal: n,
                 pixel_and_flags: i as u32,
                 weight: [1.0, 2.0, 3.0, i as f32],
-                clip_outward: Vec3::Z,
-                clip_distance: f32::INFINITY,
+                clip: ClipRegion::unclipped(3.0),
                 glossy: None,
             }
         })
@@ -83,15 +82,14 @@ fn gathers_agree_with_brute_force_and_never_count_twice() {
 }
 
 /// A map of radius 1 holding one upward-facing imphoton at the origin, clipped as given.
-fn single_imphoton_map(clip_outward: Vec3, clip_distance: f32) -> ImphotonMap {
+fn single_imphoton_map(outward: Vec3, distance: f32) -> ImphotonMap {
     let imp = Imphoton {
         position: Vec3::ZERO,
         normal: Vec3::Y,
         shading_normal: Vec3::Y,
         pixel_and_flags: 3,
         weight: [1.0; 4],
-        clip_outward,
-        clip_distance,
+        clip: ClipRegion::one_line(1.0, ClipLine { outward, distance }),
         glossy: None,
     };
     let map = ImphotonMap::new(4);
@@ -132,11 +130,12 @@ fn octahedral_normals_round_trip_closely() {
 }
 
 #[test]
-fn map_memory_stays_within_64_bytes_per_imphoton() {
+fn map_memory_stays_within_72_bytes_per_imphoton() {
+    // 16 + 32 bytes read by every gather, 16 of clip side, ≤ 2 buckets of 4 bytes.
     for n in [1000usize, 65_536, 100_000] {
         let map = ImphotonMap::new(n);
         assert!(
-            map.bytes_per_imphoton() <= 64.0,
+            map.bytes_per_imphoton() <= 72.0,
             "{n}: {}",
             map.bytes_per_imphoton()
         );
@@ -216,8 +215,13 @@ fn clipped_estimates_near_a_surface_edge_are_not_darkened() {
                     shading_normal: Vec3::Y,
                     pixel_and_flags: i,
                     weight: [gain; 4],
-                    clip_outward: -Vec3::X,
-                    clip_distance,
+                    clip: ClipRegion::one_line(
+                        radius,
+                        ClipLine {
+                            outward: -Vec3::X,
+                            distance: clip_distance,
+                        },
+                    ),
                     glossy: None,
                 }
             })
@@ -281,8 +285,7 @@ fn glossy_records_round_trip_and_cost_twelve_bytes_more_only_where_asked() {
         shading_normal: Vec3::Y,
         pixel_and_flags: pixel | if pixel == 2 { SECONDARY_TERMINATED } else { 0 },
         weight: [0.5; 4],
-        clip_outward: Vec3::Z,
-        clip_distance: f32::INFINITY,
+        clip: ClipRegion::unclipped(1.0),
         glossy: g,
     };
     let map = ImphotonMap::with_glossy(4);
@@ -316,4 +319,117 @@ fn glossy_records_round_trip_and_cost_twelve_bytes_more_only_where_asked() {
     plain.gather(Vec3::ZERO, Vec3::Y, Vec3::Y, |v| {
         assert!(v.glossy.is_none() && v.weight == [0.0; 4]);
     });
+}
+
+#[test]
+fn a_twice_clipped_record_gathers_exactly_its_region_and_reports_its_areas() {
+    let radius = 1.0;
+    let line = |a: f32, distance: f32| ClipLine {
+        outward: Vec3::new(a.cos(), 0.0, a.sin()),
+        distance,
+    };
+    let clip = ClipRegion::two_lines(radius, 0.8, Vec3::Y, line(0.3, 0.2), line(2.0, 0.5));
+    let imp = Imphoton {
+        position: Vec3::new(3.0, 0.0, 3.0),
+        normal: Vec3::Y,
+        shading_normal: Vec3::Y,
+        pixel_and_flags: 5 | SECONDARY_TERMINATED,
+        weight: [1.0; 4],
+        clip,
+        glossy: None,
+    };
+    let map = ImphotonMap::new(4);
+    build(&map, radius, &[&[imp]]);
+    let mut rng = Rng::new(6, 1);
+    let (mut inside, mut inner_hits) = (0, 0);
+    for _ in 0..20_000 {
+        let offset = Vec3::new(rng.next_f32() - 0.5, 0.0, rng.next_f32() - 0.5) * 2.2;
+        let mut seen = None;
+        map.gather(imp.position + offset, Vec3::Y, Vec3::Y, |v| seen = Some(v));
+        // Points within 1e-4 of the region's border may fall either way (octahedral lines).
+        let near_border = [clip.lines[0], clip.lines[1]]
+            .iter()
+            .any(|l| (offset.dot(l.outward) - l.distance).abs() < 1e-4)
+            || (offset.length() - clip.radius).abs() < 1e-4;
+        if near_border {
+            continue;
+        }
+        assert_eq!(seen.is_some(), clip.contains(offset), "{offset}");
+        if let Some(v) = seen {
+            inside += 1;
+            assert_eq!(v.pixel_and_flags, 5 | SECONDARY_TERMINATED);
+            assert_eq!(v.area, clip.area);
+            if 2.0 * offset.length_squared() < clip.radius * clip.radius {
+                inner_hits += 1;
+                assert!((v.inner - clip.area / (2.0 * clip.inner_area)).abs() < 1e-6);
+            } else {
+                assert_eq!(v.inner, 0.0);
+            }
+        }
+    }
+    assert!(inside > 1000 && inner_hits > 100, "{inside} {inner_hits}");
+}
+
+#[test]
+fn estimates_on_a_dot_smaller_than_the_disc_are_not_darkened() {
+    // A 1×1 dot lit uniformly, gathered with radius 2.5: every disc overhangs it on all four
+    // sides. Light vertices spread evenly over the dot, so every imphoton's density estimate
+    // has expectation 1 when its region is the part of its disc on the dot.
+    let radius = 2.5f32;
+    let grid =
+        crate::world::clip_tests::grid_of(&crate::world::clip_tests::square(0.0, 0.0, 1.0), radius);
+    let mut rng = Rng::new(23, 4);
+    let place = |rng: &mut Rng, nearest_only: bool| -> Vec<Imphoton> {
+        (0..2000)
+            .map(|i| {
+                let position = Vec3::new(rng.next_f32(), 0.0, rng.next_f32());
+                let mut clip = grid.clip_region(position, Vec3::Y, radius);
+                if nearest_only {
+                    clip = ClipRegion::one_line(radius, clip.lines[0]);
+                }
+                let gain = std::f32::consts::PI * radius * radius / clip.area;
+                Imphoton {
+                    position,
+                    normal: Vec3::Y,
+                    shading_normal: Vec3::Y,
+                    pixel_and_flags: i,
+                    weight: [gain; 4],
+                    clip,
+                    glossy: None,
+                }
+            })
+            .collect()
+    };
+    let light_vertices = 200_000u32;
+    let density = light_vertices as f64;
+    let mean_estimate = |imps: &[Imphoton], rng: &mut Rng| {
+        let map = ImphotonMap::new(imps.len());
+        build(&map, radius, &[imps]);
+        let mut sums = vec![0.0f64; imps.len()];
+        for _ in 0..light_vertices {
+            let y = Vec3::new(rng.next_f32(), 0.0, rng.next_f32());
+            map.gather(y, Vec3::Y, Vec3::Y, |v| {
+                sums[v.pixel_and_flags as usize] += v.weight[0] as f64
+            });
+        }
+        let norm = std::f64::consts::PI * (radius * radius) as f64 * density;
+        let (mut sum, mut sd_sum) = (0.0, 0.0);
+        for (imp, s) in imps.iter().zip(&sums) {
+            sum += s / norm;
+            sd_sum += 1.0 / (density * imp.clip.area as f64).sqrt();
+        }
+        (sum / imps.len() as f64, sd_sum / imps.len() as f64)
+    };
+    // One estimate is a Poisson count of mean density·A over density·A: its standard
+    // deviation is 1/√(density·A); the mean of correlated estimates has at most the mean of
+    // their standard deviations.
+    let (estimate, sd) = mean_estimate(&place(&mut rng, false), &mut rng);
+    assert!(
+        (estimate - 1.0).abs() < 5.0 * sd,
+        "clipped to the dot: {estimate} (sd ≤ {sd})"
+    );
+    // Clipped at the nearest edge only, the regions keep most of their overhang.
+    let (nearest_only, _) = mean_estimate(&place(&mut rng, true), &mut rng);
+    eprintln!("dot mean estimate: regions {estimate:.4}, nearest edge only {nearest_only:.4}");
+    assert!(nearest_only < 0.5, "nearest edge only: {nearest_only}");
 }

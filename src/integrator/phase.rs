@@ -18,9 +18,7 @@ use super::camera_walk::walk_past_imphoton;
 use super::mis::LightMis;
 use super::path::direct_light;
 use super::{Transport, emitter_hit_pdf, russian_roulette};
-use crate::imphoton::{
-    GlossyRecord, Imphoton, SECONDARY_TERMINATED, Visit, clip_area_gain, clipped_disc_area,
-};
+use crate::imphoton::{GlossyRecord, Imphoton, SECONDARY_TERMINATED, Visit};
 use crate::lights::EmissionSelection;
 use crate::materials::{Bsdf, ShadingGeometry, TransportMode, shading_normal_correction};
 use crate::sampling::{PathSampler, Role, Sampler, SamplerKind, power_heuristic};
@@ -406,12 +404,9 @@ pub(crate) fn camera_path<S: Sampler>(
                 if weight.is_finite() && !weight.is_black() {
                     // Near an edge of its surface the disc is clipped; the weight carries
                     // the lost area back so the clipped estimate is not darker.
-                    let (clip_outward, clip_distance) = world
-                        .nearest_boundary(&hit, params.radius)
-                        .map_or((Vec3::Z, f32::INFINITY), |c| (c.outward, c.distance));
-                    weight *= clip_area_gain(params.radius, clip_distance);
-                    merge_scale =
-                        clipped_disc_area(params.radius, clip_distance) * params.light_paths;
+                    let clip = world.clip_region(&hit, params.radius);
+                    weight *= std::f32::consts::PI * params.radius * params.radius / clip.area;
+                    merge_scale = clip.area * params.light_paths;
                     let glossy = (!mat.is_lambertian()).then_some(GlossyRecord {
                         wo,
                         material: hit.material,
@@ -423,8 +418,7 @@ pub(crate) fn camera_path<S: Sampler>(
                         shading_normal,
                         pixel_and_flags: slot | if hero_only { SECONDARY_TERMINATED } else { 0 },
                         weight: weight.0,
-                        clip_outward,
-                        clip_distance,
+                        clip,
                         glossy,
                     });
                     counters.imphotons += 1;

@@ -6,8 +6,10 @@
 //! makes every length-dependent tolerance scale-free and keeps f32 precision near the origin.
 
 mod boundary;
+mod clip;
 
-pub use boundary::{BoundaryClip, NORMAL_COMPATIBILITY, SurfaceBoundaries};
+pub use boundary::{BoundaryGrid, NORMAL_COMPATIBILITY, SurfaceBoundaries};
+pub use clip::{CLIP_LATTICE, ClipLine, ClipRegion, clipped_disc_area, disc_area_within_lines};
 
 use crate::accel::{Accel, BvhQuality};
 use crate::camera::Camera;
@@ -92,6 +94,9 @@ pub struct World {
     pub accel: Accel,
     /// Built on first use: only the imphoton method needs them.
     boundaries: std::sync::OnceLock<SurfaceBoundaries>,
+    /// The boundaries hashed by position, built on the first clip with that gather radius
+    /// as its cell size.
+    boundary_grid: std::sync::OnceLock<BoundaryGrid>,
     positions: Vec<Vec3>,
     /// Unit vertex normals, or zero where the mesh has none.
     normals: Vec<Vec3>,
@@ -207,6 +212,7 @@ impl World {
             name: desc.name.clone(),
             accel,
             boundaries: std::sync::OnceLock::new(),
+            boundary_grid: std::sync::OnceLock::new(),
             positions,
             normals,
             uvs,
@@ -275,6 +281,10 @@ impl World {
                 .boundaries
                 .get()
                 .map_or(0, SurfaceBoundaries::memory_bytes)
+            + self
+                .boundary_grid
+                .get()
+                .map_or(0, BoundaryGrid::memory_bytes)
     }
 
     /// Where the diffuse surfaces end (for clipping gather discs), found on the first call.
@@ -292,11 +302,13 @@ impl World {
         })
     }
 
-    /// The nearest edge of the surface of `hit` within `radius` of its point.
+    /// The part of the gather disc of `radius` around the point of `hit` that lies on its
+    /// surface ([`ClipRegion`]).
     #[inline]
-    pub fn nearest_boundary(&self, hit: &SurfaceHit, radius: f32) -> Option<BoundaryClip> {
-        self.boundaries()
-            .nearest(hit.prim, hit.p, hit.geo.ng, radius)
+    pub fn clip_region(&self, hit: &SurfaceHit, radius: f32) -> ClipRegion {
+        self.boundary_grid
+            .get_or_init(|| BoundaryGrid::build(self.boundaries(), &self.tri_normal, radius))
+            .clip_region(hit.p, hit.geo.ng, radius)
     }
 
     /// Closest surface along the ray within (0, `tmax`).
@@ -387,5 +399,7 @@ fn camera_in_frame(cam: &CameraDesc, frame: &CanonicalFrame) -> Result<Camera, W
     Ok(Camera::new(position, look_at, up, cam.fov_deg, w, h))
 }
 
+#[cfg(test)]
+pub(crate) mod clip_tests;
 #[cfg(test)]
 mod tests;

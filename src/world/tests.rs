@@ -142,9 +142,12 @@ fn cornell_floor_is_bounded_by_its_walls_and_the_blocks_standing_on_it() {
             let down = Vec3::new(q.x, floor_y + 20.0, q.z);
             let hit = world.intersect(down, -Vec3::Y, 100.0).expect("floor below");
             assert!(world.triangle_normal(hit.prim).y.abs() > 0.99);
-            let clip = world
-                .nearest_boundary(&hit, 10.0)
-                .unwrap_or_else(|| panic!("no boundary near the edge of triangle {prim}"));
+            let region = world.clip_region(&hit, 10.0);
+            let clip = region.lines[0];
+            assert!(
+                clip.distance < 10.0,
+                "no boundary near the edge of triangle {prim}"
+            );
             assert!((clip.distance - 2.0).abs() < 0.1, "{clip:?} at {prim}");
             assert!(clip.outward.dot(-front) > 0.99, "{clip:?} at {prim}");
             checked += 1;
@@ -163,9 +166,12 @@ fn cornell_floor_is_bounded_by_its_walls_and_the_blocks_standing_on_it() {
             100.0,
         )
         .unwrap();
-    assert_eq!(world.nearest_boundary(&hit, 25.0), None);
-    let clip = world.nearest_boundary(&hit, 32.0).expect("the front edge");
-    assert!((clip.distance - 30.0).abs() < 2.0, "{clip:?}");
+    assert_eq!(world.clip_region(&hit, 25.0), ClipRegion::unclipped(25.0));
+    let clip = world.clip_region(&hit, 32.0).lines[0];
+    assert!(
+        (clip.distance - 30.0).abs() < 2.0,
+        "the front edge: {clip:?}"
+    );
     // The diagonal the floor's two triangles share (≈ 790 units; the sides are ≈ 556) is
     // no edge of the surface.
     let segments = world.boundaries().segments(hit.prim);
