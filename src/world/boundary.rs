@@ -179,13 +179,24 @@ pub struct BoundaryGrid {
     bucket_mask: u32,
 }
 
-/// At most this many pieces: past it the cells grow (queries then scan more pieces each).
-const MAX_PIECES: usize = 1 << 21;
+/// At most this many pieces beyond one per segment: past it the cells grow (queries then
+/// scan more pieces each).
+const MAX_EXTRA_PIECES: usize = 1 << 21;
 
 impl BoundaryGrid {
     /// A grid of cell size `cell` (the largest gather radius makes queries scan ≤ 2³ cells)
     /// over the segments of `boundaries`, whose triangles have the unit `normals`.
     pub fn build(boundaries: &SurfaceBoundaries, normals: &[Vec3], cell: f32) -> Self {
+        Self::build_with_limit(boundaries, normals, cell, MAX_EXTRA_PIECES)
+    }
+
+    /// [`Self::build`] with at most `max_extra_pieces` pieces beyond one per segment.
+    pub(crate) fn build_with_limit(
+        boundaries: &SurfaceBoundaries,
+        normals: &[Vec3],
+        cell: f32,
+        max_extra_pieces: usize,
+    ) -> Self {
         let triangles = boundaries.starts.len().saturating_sub(1);
         let total_length: f64 = boundaries
             .segments
@@ -197,7 +208,8 @@ impl BoundaryGrid {
         } else {
             1.0
         };
-        while total_length / cell as f64 + boundaries.segments.len() as f64 > MAX_PIECES as f64 {
+        // A segment is cut into ⌈length / cell⌉ ≤ length / cell + 1 pieces.
+        while total_length / cell as f64 > max_extra_pieces as f64 && (2.0 * cell).is_finite() {
             cell *= 2.0;
         }
         let mut pieces = Vec::new();
@@ -250,6 +262,11 @@ impl BoundaryGrid {
     pub fn memory_bytes(&self) -> usize {
         self.pieces.len() * size_of::<BoundaryPiece>()
             + (self.starts.len() + self.entries.len()) * 4
+    }
+
+    /// Pieces stored (each once, however many cells it overlaps).
+    pub fn piece_count(&self) -> usize {
+        self.pieces.len()
     }
 
     /// Calls `visit` with every piece near `p` bounding a surface whose normal agrees with

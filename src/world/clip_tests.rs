@@ -132,3 +132,21 @@ fn regions_on_a_dot_smaller_than_the_disc_stay_on_the_dot() {
     }
     eprintln!("mean region / dot area: {:.3}", coverage / points as f64);
 }
+
+#[test]
+fn a_grid_over_more_pieces_than_its_limit_grows_its_cells_and_still_clips() {
+    // 200 separate unit dots: 800 segments, each cut into 10 000 pieces at cell 1e-4.
+    let corners: Vec<[Vec3; 3]> = (0..200)
+        .flat_map(|i| square(3.0 * (i % 20) as f32, 3.0 * (i / 20) as f32, 1.0))
+        .collect();
+    let normals = vec![Vec3::Y; corners.len()];
+    let diffuse = vec![true; corners.len()];
+    let accel = Accel::build(&corners);
+    let boundaries = SurfaceBoundaries::build(&corners, &normals, &diffuse, &accel);
+    assert_eq!(boundaries.len(), 800);
+    let grid = BoundaryGrid::build_with_limit(&boundaries, &normals, 1e-4, 1000);
+    assert!(grid.piece_count() <= 800 + 1000, "{}", grid.piece_count());
+    let region = grid.clip_region(Vec3::new(3.2, 0.0, 3.5), Vec3::Y, 0.5);
+    assert_eq!(region.line_count(), 1, "{region:?}");
+    assert!((region.lines[0].distance - 0.2).abs() < 1e-4, "{region:?}");
+}
