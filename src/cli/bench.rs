@@ -238,6 +238,10 @@ pub fn load(args: &LoadArgs) -> Result<(), CliError> {
     let boundary_start = Instant::now();
     let boundary_count = world.boundaries().len();
     let boundary_secs = boundary_start.elapsed().as_secs_f64();
+    let radius = crate::integrator::initial_radius(&world, crate::integrator::DEFAULT_RADIUS_SCALE);
+    let grid_start = Instant::now();
+    let pieces = world.boundary_grid(radius).piece_count();
+    let grid_secs = grid_start.elapsed().as_secs_f64();
     let tris = world.triangle_count() as f64;
     drop(desc);
     say!("triangles            {}", world.triangle_count());
@@ -256,6 +260,12 @@ pub fn load(args: &LoadArgs) -> Result<(), CliError> {
         "surface edges        {} ({} boundary segments; built on the imphoton method's first use)",
         format_duration(boundary_secs),
         boundary_count
+    );
+    say!(
+        "boundary grid        {} ({} pieces at the first gather radius, {:.3} units; first clip)",
+        format_duration(grid_secs),
+        pieces,
+        radius
     );
     say!("load + world total   {}", format_duration(total_secs));
     say!(

@@ -306,9 +306,15 @@ impl World {
     /// surface ([`ClipRegion`]).
     #[inline]
     pub fn clip_region(&self, hit: &SurfaceHit, radius: f32) -> ClipRegion {
-        self.boundary_grid
-            .get_or_init(|| BoundaryGrid::build(self.boundaries(), &self.tri_normal, radius))
+        self.boundary_grid(radius)
             .clip_region(hit.p, hit.geo.ng, radius)
+    }
+
+    /// The boundaries hashed by position, built on the first call with `cell` as cell size
+    /// (later calls return that grid whatever they ask).
+    pub fn boundary_grid(&self, cell: f32) -> &BoundaryGrid {
+        self.boundary_grid
+            .get_or_init(|| BoundaryGrid::build(self.boundaries(), &self.tri_normal, cell))
     }
 
     /// Closest surface along the ray within (0, `tmax`).
