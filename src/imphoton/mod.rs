@@ -27,7 +27,7 @@
 //! and 12 bytes more per record in a map built for glossy imphotons
 //! ([`ImphotonMap::with_glossy`]; a scene without them does not pay for it).
 
-use crate::util::Vec3;
+use crate::util::{Vec3, grid_cell_hash};
 pub use crate::world::clipped_disc_area;
 use crate::world::{CLIP_LATTICE, ClipLine, ClipRegion};
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
@@ -271,10 +271,7 @@ impl ImphotonMap {
 
     #[inline]
     fn bucket(&self, cx: i32, cy: i32, cz: i32) -> u32 {
-        let h = (cx as u32).wrapping_mul(73_856_093)
-            ^ (cy as u32).wrapping_mul(19_349_663)
-            ^ (cz as u32).wrapping_mul(83_492_791);
-        h & self.bucket_mask
+        grid_cell_hash(cx, cy, cz) & self.bucket_mask
     }
 
     #[inline]
@@ -317,7 +314,11 @@ impl ImphotonMap {
         for imp in local {
             let b = self.bucket_of(imp.position, inv) as usize;
             let slot = self.starts[b].fetch_add(1, Relaxed) as usize;
-            let (Some(pos), Some(rec)) = (self.positions.get(slot), self.payload.get(slot)) else {
+            let (Some(pos), Some(rec), Some(side)) = (
+                self.positions.get(slot),
+                self.payload.get(slot),
+                self.clips.get(slot),
+            ) else {
                 continue;
             };
             let scanned = [
@@ -350,9 +351,7 @@ impl ImphotonMap {
                 }
             }
             let [first, second] = imp.clip.lines;
-            if second != ClipLine::NONE
-                && let Some(side) = self.clips.get(slot)
-            {
+            if second != ClipLine::NONE {
                 pixel_and_flags |= CLIPPED_TWICE;
                 let lattice =
                     |v: f32| ((v / radius * CLIP_LATTICE).round() as u32).min(CLIP_LATTICE as u32);

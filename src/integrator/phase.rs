@@ -199,6 +199,7 @@ pub fn default_radius_scale(scene_has_caustics: bool) -> f32 {
         CAUSTIC_FREE_RADIUS_SCALE
     }
 }
+
 /// Light paths per phase per pixel that leaves an imphoton, by default: 2 for `mis`, whose
 /// merges take the light paths' share of the work where they sample better than camera paths
 /// (more light paths lower merging's variance and move weight to it), 1 for `seed`, the

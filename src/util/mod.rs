@@ -13,6 +13,6 @@ pub use cpulist::{CpuListError, format_cpu_list, parse_cpu_list};
 pub use float::{gamma, next_float_down, next_float_up, offset_ray_origin};
 pub use frame::Frame;
 pub use glam::{UVec2, Vec2, Vec3, Vec3A};
-pub use rng::{Rng, hash_u64s};
+pub use rng::{Rng, grid_cell_hash, hash_u64s};
 pub use stats::Counters;
 pub use time::{DurationParseError, format_duration, parse_duration};

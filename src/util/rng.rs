@@ -1,5 +1,14 @@
 //! Deterministic random numbers: PCG32 streams keyed by hashes of (seed, phase, pixel, path …).
 
+/// The spatial hash of an integer grid cell (Teschner et al. 2003: each coordinate times a
+/// large prime, xor-ed), for hash grids that mask it to their bucket count.
+#[inline]
+pub fn grid_cell_hash(cx: i32, cy: i32, cz: i32) -> u32 {
+    (cx as u32).wrapping_mul(73_856_093)
+        ^ (cy as u32).wrapping_mul(19_349_663)
+        ^ (cz as u32).wrapping_mul(83_492_791)
+}
+
 /// Mixes a list of integers into one well-distributed 64-bit key (SplitMix64 finaliser per word).
 #[inline]
 pub fn hash_u64s(words: &[u64]) -> u64 {

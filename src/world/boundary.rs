@@ -19,7 +19,7 @@
 
 use super::clip::{ClipLine, ClipRegion};
 use crate::accel::Accel;
-use crate::util::Vec3;
+use crate::util::{Vec3, grid_cell_hash};
 
 /// Two surfaces whose facing normals differ by more than this (cosine) are different
 /// surfaces: a gather across them would mix irradiances of different orientation.
@@ -334,10 +334,7 @@ fn buckets_of_box(cell: f32, bucket_mask: u32, lo: Vec3, hi: Vec3, mut visit: im
     for cz in lo.z as i32..=hi.z as i32 {
         for cy in lo.y as i32..=hi.y as i32 {
             for cx in lo.x as i32..=hi.x as i32 {
-                let h = (cx as u32).wrapping_mul(73_856_093)
-                    ^ (cy as u32).wrapping_mul(19_349_663)
-                    ^ (cz as u32).wrapping_mul(83_492_791);
-                visit(h & bucket_mask);
+                visit(grid_cell_hash(cx, cy, cz) & bucket_mask);
             }
         }
     }
