@@ -22,7 +22,7 @@ use crate::imphoton::{GlossyRecord, Imphoton, SECONDARY_TERMINATED, Visit};
 use crate::lights::EmissionSelection;
 use crate::materials::{Bsdf, ShadingGeometry, TransportMode, shading_normal_correction};
 use crate::sampling::{PathSampler, Role, Sampler, SamplerKind, power_heuristic};
-use crate::spectral::{SampledSpectrum, Wavelengths, XyzWeights};
+use crate::spectral::{SampledSpectrum, Wavelengths, XyzWeights, luminance_of_rgb};
 use crate::util::{Counters, Rng, Vec3, hash_u64s, offset_ray_origin};
 use crate::world::{SurfaceHit, World};
 
@@ -30,6 +30,7 @@ use crate::world::{SurfaceHit, World};
 const WAVELENGTH_STREAM: u64 = 0x5741_5645;
 const BACKWARD_STREAM: u64 = 0x4241_434B;
 const FORWARD_STREAM: u64 = 0x464F_5257;
+const DELTA_CHAIN_STREAM: u64 = 0x4445_4C54;
 
 /// How the phase kernels combine camera and light paths (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -147,6 +148,30 @@ impl<'a> PhaseParams<'a> {
                 pixel as u64,
                 path as u64,
                 BACKWARD_STREAM,
+            ]),
+        )
+    }
+
+    /// The sampler of delta chain `chain` of `chains` of `pixel` in this phase
+    /// ([`delta_chain_emission`]): as [`Self::camera_sampler`], from sequences of their own.
+    #[inline]
+    fn delta_chain_sampler(&self, pixel: u32, chain: u32, chains: u32) -> PathSampler {
+        let phase = self.phase.max(1) - 1;
+        PathSampler::new(
+            self.sampler,
+            hash_u64s(&[
+                self.sequence_seed,
+                pixel as u64,
+                DELTA_CHAIN_STREAM,
+                phase & 1,
+            ]),
+            (phase >> 1) * chains as u64 + chain as u64,
+            Rng::keyed(&[
+                self.seed,
+                self.phase,
+                pixel as u64,
+                chain as u64,
+                DELTA_CHAIN_STREAM,
             ]),
         )
     }
@@ -292,47 +317,232 @@ fn bsdf_sampled_emission<S: Sampler>(
     s.f * le * (s.wi.dot(hit.geo.ns).abs() * w / s.pdf)
 }
 
+/// The most delta chains a pixel traces per phase ([`DeltaTally::chains`]), which estimate
+/// again the light it sees along delta bounces alone.
+///
+/// Emission a camera path meets before its first non-delta vertex (an emitter seen in a
+/// mirror, or through glass and the light guides' total internal reflections) is found by
+/// no other strategy: light paths cannot reach a pinhole camera, and next-event estimation
+/// needs a non-delta vertex. Where the emitter's image is small and bright — the booth's
+/// 5 mm LEDs seen through the wedge plate — the one camera path of a phase finds it by
+/// chance, and those pixels' noise was most of the booth's: without this part (a biased
+/// probe, 2026-12-18, Intel Xeon, 60 s seeds 1 and 2) the seed-to-seed difference fell from
+/// 4.96 % to 3.76 % and the pixels differing by more than 50 % from 98 to 31. A chain is
+/// cheap (a ray per delta bounce; no next-event estimation, no imphoton), so such pixels
+/// average this part over more of them.
+pub const DELTA_CHAIN_SAMPLES: u32 = 16;
+
+/// Delta chains of a pixel that sees a delta surface before its tally knows better.
+const DELTA_CHAINS_WARM_UP: u32 = 4;
+
+/// Whether pixel (`px`, `py`) may trace delta chains at all: one of four fixed rays (a 2 × 2
+/// grid over the pixel) first meets a delta surface. Fixed rays, so the choice is
+/// independent of every phase's random numbers and the pixel's estimate stays unbiased
+/// whichever way it goes.
+pub fn pixel_sees_delta_surface(world: &World, px: u32, py: u32) -> bool {
+    [[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]]
+        .into_iter()
+        .any(|u| {
+            let (o, d) = world.camera.generate_ray(px, py, u);
+            let first = world.intersect(o, d, f32::INFINITY);
+            first.is_some_and(|hit| world.material(hit.material).is_delta())
+        })
+}
+
+/// What the past phases of a block of pixels saw along delta bounces alone: the luminance of
+/// each sample of that part (a camera path's or a delta chain's, at full weight), and of the
+/// rest of its pixels' estimates per phase (camera side and gathered part, less the delta
+/// part). It decides the block's delta chains ([`Self::chains`]) from earlier phases only,
+/// so every phase's estimate stays unbiased given the past. A block, not a pixel: the
+/// emitter images that need chains are found so rarely that one pixel's camera paths alone
+/// (the booth's, 150 phases) had seen none of them, and a tally per pixel gave those pixels
+/// no chains.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DeltaTally {
+    pub sum: f32,
+    pub sum_sq: f32,
+    pub samples: f32,
+    pub rest_sum: f32,
+    pub rest_sum_sq: f32,
+    pub phases: f32,
+}
+
+impl DeltaTally {
+    /// Delta chains for the block's next phase. A pixel's per-phase variance is σ²/(1 + K)
+    /// (σ² the delta part's per sample) plus the rest's, V; with a chain costing about what
+    /// the rest of a pixel's phase does, variance × time is least near 1 + K = σ/√V (capped
+    /// at [`DELTA_CHAIN_SAMPLES`]). The rest's noise must be measured, not assumed: taken as
+    /// half the pixels' mean, it gave the glass-sphere caustic (whose gathered part is far
+    /// noisier per phase) chains at every pixel of the ball's light images, and half its
+    /// phases. A block whose delta part never varied traces none; its camera paths keep
+    /// sampling the part, so a rare emitter image found later raises K.
+    pub fn chains(&self) -> u32 {
+        if self.samples < 2.0 || self.phases < 2.0 {
+            return DELTA_CHAINS_WARM_UP;
+        }
+        let variance = sample_variance_f32(self.sum, self.sum_sq, self.samples);
+        let rest = sample_variance_f32(self.rest_sum, self.rest_sum_sq, self.phases);
+        if !(variance > 0.0) {
+            return 0;
+        }
+        if !(rest > 0.0) {
+            return DELTA_CHAIN_SAMPLES;
+        }
+        let k = (variance / rest).sqrt().ceil() - 1.0;
+        k.clamp(0.0, DELTA_CHAIN_SAMPLES as f32) as u32
+    }
+
+    /// Adds `other`'s samples.
+    #[inline]
+    pub fn merge(&mut self, other: &DeltaTally) {
+        self.sum += other.sum;
+        self.sum_sq += other.sum_sq;
+        self.samples += other.samples;
+        self.rest_sum += other.rest_sum;
+        self.rest_sum_sq += other.rest_sum_sq;
+        self.phases += other.phases;
+    }
+
+    #[inline]
+    fn add_sample(&mut self, y: f32) {
+        if y.is_finite() {
+            self.sum += y;
+            self.sum_sq += y * y;
+            self.samples += 1.0;
+        }
+    }
+}
+
+/// Sample variance of `n` ≥ 2 values from their sum and sum of squares (0 if rounding makes
+/// it negative).
+#[inline]
+fn sample_variance_f32(sum: f32, squares: f32, n: f32) -> f32 {
+    ((squares - sum * sum / n) / (n - 1.0)).max(0.0)
+}
+
 /// The backward pass for one pixel: its camera paths of this phase follow delta bounces and
 /// lobes too narrow to gather on (with next-event estimation at the latter) to their first
 /// vertex that gathers ([`crate::materials::Material::gathers`]) and leave an imphoton in `out`, whose gathers
-/// go to accumulator `slot`; the `mis` estimator goes on past it. Returns the camera side's part of the pixel's
-/// phase estimate (linear Rec.709).
+/// go to accumulator `slot`; the `mis` estimator goes on past it. `delta_chains` more camera
+/// rays estimate again what the paths see along delta bounces alone, which all of them then
+/// share, and `tally` (for a pixel that sees a delta surface, [`pixel_sees_delta_surface`])
+/// takes in this phase's samples of that part. Returns the camera side's part of the
+/// pixel's phase estimate (linear Rec.709) and the luminance of its delta part.
+#[allow(clippy::too_many_arguments)]
 pub fn backward_pixel(
     world: &World,
     params: &PhaseParams,
     px: u32,
     py: u32,
     slot: u32,
+    (delta_chains, mut tally): (u32, Option<&mut DeltaTally>),
     out: &mut Vec<Imphoton>,
     counters: &mut Counters,
-) -> [f32; 3] {
+) -> ([f32; 3], f32) {
     let pixel = py * world.camera.width + px;
     let mut rgb = [0.0f32; 3];
+    let mut delta_luminance = 0.0f32;
     let share = 1.0 / params.camera_paths as f32;
+    let delta_share = 1.0 / (params.camera_paths + delta_chains) as f32;
+    let mut add = |l: &SampledSpectrum, wl: &Wavelengths, counters: &mut Counters| {
+        let c = super::guarded_rgb(l, wl, counters)?;
+        for k in 0..3 {
+            rgb[k] += c[k];
+        }
+        Some(c)
+    };
     for s in 0..params.camera_paths {
         let mut sampler = params.camera_sampler(pixel, s);
-        let (l, wl) = camera_path(
+        let (l, delta_part, wl) = camera_path(
             world,
             params,
             px,
             py,
             slot,
-            share,
+            (share, delta_share),
             &mut sampler,
             out,
             counters,
         );
-        if let Some(c) = super::guarded_rgb(&l, &wl, counters) {
-            for k in 0..3 {
-                rgb[k] += c[k];
-            }
+        add(&l, &wl, counters);
+        if let Some(t) = tally.as_deref_mut() {
+            let c = super::guarded_rgb(&delta_part, &wl, counters).unwrap_or([0.0; 3]);
+            let y = luminance_of_rgb(c);
+            t.add_sample(y / share);
+            delta_luminance += y * (delta_share / share);
         }
     }
-    rgb
+    for chain in 0..delta_chains {
+        let mut sampler = params.delta_chain_sampler(pixel, chain, delta_chains);
+        let (l, wl) =
+            delta_chain_emission(world, params, px, py, delta_share, &mut sampler, counters);
+        let y = luminance_of_rgb(add(&l, &wl, counters).unwrap_or([0.0; 3]));
+        if let Some(t) = tally.as_deref_mut() {
+            t.add_sample(y / delta_share);
+        }
+        delta_luminance += y;
+    }
+    (rgb, delta_luminance)
+}
+
+/// Emission a camera ray through pixel (`px`, `py`) meets before its first non-delta vertex,
+/// times `weight`, with the wavelengths it ended with: the part of [`camera_path`] that
+/// [`DELTA_CHAIN_SAMPLES`] estimates again.
+fn delta_chain_emission<S: Sampler>(
+    world: &World,
+    params: &PhaseParams,
+    px: u32,
+    py: u32,
+    weight: f32,
+    sampler: &mut S,
+    counters: &mut Counters,
+) -> (SampledSpectrum, Wavelengths) {
+    let mut wl = params.wavelengths;
+    let (mut o, mut d) = world
+        .camera
+        .generate_ray(px, py, sampler.get_2d(Role::PixelPosition));
+    let mut beta = SampledSpectrum::splat(weight);
+    let mut l = SampledSpectrum::ZERO;
+    let mut eta_scale = 1.0f32;
+    for chain in 0..params.max_depth {
+        counters.rays += 1;
+        let Some(hit) = world.intersect(o, d, f32::INFINITY) else {
+            break;
+        };
+        let mat = world.material(hit.material);
+        beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, &wl);
+        let wo = -d;
+        if mat.is_emissive() {
+            l += beta * mat.emitted(wo, hit.geo.ng, &wl);
+        }
+        if mat.is_non_delta() || !params.transport.camera_specular {
+            break;
+        }
+        let bounce = (chain + 1, weight);
+        let Some(bs) = camera_bounce(
+            mat,
+            &hit,
+            wo,
+            &mut wl,
+            (&mut beta, &mut eta_scale),
+            bounce,
+            sampler,
+            params.transport,
+        ) else {
+            break;
+        };
+        o = world.spawn_origin(&hit, bs.wi);
+        d = bs.wi;
+        sampler.next_vertex();
+    }
+    (l, wl)
 }
 
 /// One camera path of [`backward_pixel`], drawing from `sampler`, carrying `share` of the
-/// pixel's weight: its estimate (without the imphoton's later gathers) and wavelengths.
+/// pixel's weight, and `delta_share` of what it sees along delta bounces alone (emission
+/// before its first non-delta vertex, which the pixel's delta chains estimate too): its
+/// estimate (without the imphoton's later gathers), that delta part of it (at `share`, not
+/// `delta_share`), and its wavelengths.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn camera_path<S: Sampler>(
     world: &World,
@@ -340,12 +550,13 @@ pub(crate) fn camera_path<S: Sampler>(
     px: u32,
     py: u32,
     slot: u32,
-    share: f32,
+    (share, delta_share): (f32, f32),
     sampler: &mut S,
     out: &mut Vec<Imphoton>,
     counters: &mut Counters,
-) -> (SampledSpectrum, Wavelengths) {
+) -> (SampledSpectrum, SampledSpectrum, Wavelengths) {
     let mut wl = params.wavelengths;
+    let mut delta_part = SampledSpectrum::ZERO;
     let (mut o, mut d) = world
         .camera
         .generate_ray(px, py, sampler.get_2d(Role::PixelPosition));
@@ -379,7 +590,13 @@ pub(crate) fn camera_path<S: Sampler>(
                 _ => params.transport.indirect_diffuse,
             };
             if wanted {
-                l += beta * mat.emitted(wo, hit.geo.ng, &wl) * w;
+                let found = beta * mat.emitted(wo, hit.geo.ng, &wl) * w;
+                if prefix_vertices == 0 {
+                    delta_part += found;
+                    l += found * (delta_share / share);
+                } else {
+                    l += found;
+                }
             }
         }
         if params.transport.dispersion && mat.is_dispersive() && mat.is_non_delta() {
@@ -457,37 +674,63 @@ pub(crate) fn camera_path<S: Sampler>(
         } else if !params.transport.camera_specular {
             break;
         }
-        let Some(bs) = sample_bsdf(
+        chain += 1;
+        let Some(bs) = camera_bounce(
             mat,
-            wo,
             &hit,
+            wo,
             &mut wl,
+            (&mut beta, &mut eta_scale),
+            (chain, share),
             sampler,
             params.transport,
-            TransportMode::Radiance,
         ) else {
             break;
         };
-        beta *= bs.f * (bs.wi.dot(hit.geo.ns).abs() / bs.pdf);
-        if wl.secondary_terminated() {
-            keep_hero_only(&mut beta);
-        }
         prefix_pdf = if bs.delta || !nee_here { 0.0 } else { bs.pdf };
-        chain += 1;
-        eta_scale *= bs.eta * bs.eta;
-        // Roulette on long mirror/glass chains (a closed mirror box never ends them).
-        let carried = beta.max_value() * eta_scale / share;
-        if chain >= 4 && !russian_roulette(&mut beta, carried, sampler) {
-            break;
-        }
-        if beta.is_black() {
-            break;
-        }
         o = world.spawn_origin(&hit, bs.wi);
         d = bs.wi;
         sampler.next_vertex();
     }
-    (l, wl)
+    (l, delta_part, wl)
+}
+
+/// One bounce of a camera path before its imphoton (or of a delta chain): samples `mat` at
+/// `hit`, carries the throughput `beta` and the refraction scale `eta_scale` across it, and,
+/// from the 4th bounce of the `chain`, plays roulette with what the path carries against its
+/// `share` of the pixel (a closed mirror box never ends them otherwise). The sample, or
+/// `None` where the path ends here.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn camera_bounce<S: Sampler>(
+    mat: &crate::materials::Material,
+    hit: &SurfaceHit,
+    wo: Vec3,
+    wl: &mut Wavelengths,
+    (beta, eta_scale): (&mut SampledSpectrum, &mut f32),
+    (chain, share): (u32, f32),
+    sampler: &mut S,
+    transport: Transport,
+) -> Option<crate::materials::BsdfSample> {
+    let bs = sample_bsdf(
+        mat,
+        wo,
+        hit,
+        wl,
+        sampler,
+        transport,
+        TransportMode::Radiance,
+    )?;
+    *beta *= bs.f * (bs.wi.dot(hit.geo.ns).abs() / bs.pdf);
+    if wl.secondary_terminated() {
+        keep_hero_only(beta);
+    }
+    *eta_scale *= bs.eta * bs.eta;
+    let carried = beta.max_value() * *eta_scale / share;
+    if chain >= 4 && !russian_roulette(beta, carried, sampler) {
+        return None;
+    }
+    (!beta.is_black()).then_some(bs)
 }
 
 /// Samples a scattering direction; with dispersion off, a dispersive interface refracts
@@ -842,5 +1085,43 @@ mod tests {
         assert_eq!(a.wavelengths, b.wavelengths);
         assert_eq!(a.wavelengths, pair.wavelengths, "phases 3 and 4 are a pair");
         assert_ne!(a.wavelengths, c.wavelengths);
+    }
+
+    #[test]
+    fn delta_chains_follow_how_much_more_the_delta_part_varies_than_the_rest() {
+        // Samples y of the delta part and rests r of whole estimates, as a block's tally.
+        let tally = |ys: &[f32], rests: &[f32]| {
+            let mut t = DeltaTally::default();
+            for &y in ys {
+                t.add_sample(y);
+            }
+            t.rest_sum = rests.iter().sum();
+            t.rest_sum_sq = rests.iter().map(|r| r * r).sum();
+            t.phases = rests.len() as f32;
+            t
+        };
+        assert_eq!(DeltaTally::default().chains(), DELTA_CHAINS_WARM_UP);
+        // Never varied (no emitter image, or a steady one): no chains.
+        assert_eq!(tally(&[0.0; 50], &[1.0, 2.0, 3.0]).chains(), 0);
+        assert_eq!(tally(&[5.0; 50], &[1.0, 2.0, 3.0]).chains(), 0);
+        // Rest variance 1 (values 1, 2, 3); delta part with σ ≈ 2.5: 1 + K = ⌈σ/√V⌉ = 3.
+        let ys: Vec<f32> = (0..200)
+            .map(|i| if i % 2 == 0 { 0.0 } else { 5.0 })
+            .collect();
+        let t = tally(&ys, &[1.0, 2.0, 3.0]);
+        let sigma = sample_variance_f32(t.sum, t.sum_sq, t.samples).sqrt();
+        assert!((sigma - 2.5).abs() < 0.02, "{sigma}");
+        assert_eq!(t.chains(), 2);
+        // A rare bright image (1 sample in 100 at 1000) against a quiet rest: the cap.
+        let rare: Vec<f32> = (0..400)
+            .map(|i| if i % 100 == 7 { 1000.0 } else { 0.0 })
+            .collect();
+        assert_eq!(tally(&rare, &[1.0, 1.1, 0.9]).chains(), DELTA_CHAIN_SAMPLES);
+        // A noisy rest asks for fewer.
+        assert!(tally(&rare, &[0.0, 300.0, 0.0, 300.0]).chains() < DELTA_CHAIN_SAMPLES);
+        // A merged tally is the tally of all samples.
+        let (mut a, b) = (tally(&ys[..100], &[1.0]), tally(&ys[100..], &[2.0, 3.0]));
+        a.merge(&b);
+        assert_eq!(a, tally(&ys, &[1.0, 2.0, 3.0]));
     }
 }

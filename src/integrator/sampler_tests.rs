@@ -102,7 +102,7 @@ fn no_dimension_is_reused_by_two_roles_along_any_path() {
                     px,
                     py,
                     0,
-                    1.0,
+                    (1.0, 1.0),
                     &mut s,
                     &mut out,
                     &mut counters,

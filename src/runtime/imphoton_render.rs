@@ -38,7 +38,7 @@ use super::batches::{Batch, TileGathering, plan_batches};
 use crate::film::Film;
 use crate::imphoton::{Imphoton, ImphotonMap, SECONDARY_TERMINATED};
 use crate::integrator::{
-    Estimator, PhaseParams, RadiusSchedule, Transport, backward_pixel, forward_path,
+    DeltaTally, Estimator, PhaseParams, RadiusSchedule, Transport, backward_pixel, forward_path,
     gather_contribution, gather_normalisation, gathered_estimate, radius_bias_per_delta,
 };
 use crate::lights::EmissionSelection;
@@ -47,7 +47,7 @@ use crate::spectral::luminance_of_rgb;
 use crate::util::{AtomicF32, Counters, Rng};
 use crate::world::World;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU32, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 /// How a process organises its threads.
@@ -147,7 +147,7 @@ struct MapSlot {
     tested: AtomicU64,
     /// Per pixel of the batch (indexed by tile slot × 1024 + row × 32 + column): the direct
     /// estimate (RGB), and the gathered sums (RGB, then the luminance gathered within r/√2).
-    direct: Vec<[AtomicF32; 3]>,
+    direct: Vec<[AtomicF32; 4]>,
     gathered: Vec<[AtomicF32; 4]>,
     /// Imphotons left by each tile slot's camera paths in the current batch.
     slot_imphotons: Vec<AtomicU32>,
@@ -175,7 +175,7 @@ impl MapSlot {
 
     fn memory_bytes(&self) -> usize {
         (self.map.capacity() as f64 * self.map.bytes_per_imphoton()) as usize
-            + self.direct.len() * size_of::<[AtomicF32; 3]>()
+            + self.direct.len() * size_of::<[AtomicF32; 4]>()
             + self.gathered.len() * size_of::<[AtomicF32; 4]>()
             + self.slot_imphotons.len() * size_of::<AtomicU32>()
     }
@@ -259,6 +259,93 @@ struct Shared<'a> {
     /// what every thread's light paths carried so far.
     emission: Mutex<EmissionSelection>,
     emission_tally: Mutex<EmissionTally>,
+    /// Per pixel, whether it sees a delta surface ([`crate::integrator::pixel_sees_delta_surface`]),
+    /// found the first time the pixel is rendered ([`DELTA_VIEW_UNKNOWN`] until then), and
+    /// per [`DELTA_BLOCK`]² block of pixels its [`DeltaTally`] (`sum`, `sum_sq`, `samples`,
+    /// `rest_sum`, `rest_sum_sq`, `phases`); both empty where the world has no delta surface. A block
+    /// lies in one backward strip, which one thread renders in a phase, and phases are
+    /// ordered by barriers: plain loads and stores.
+    delta_view: Vec<AtomicU8>,
+    delta_tallies: Vec<[AtomicF32; 6]>,
+}
+
+const DELTA_VIEW_UNKNOWN: u8 = u8::MAX;
+/// Edge in pixels of the blocks whose delta tallies decide their delta chains: a backward
+/// strip's height, so a strip holds whole blocks.
+const DELTA_BLOCK: u32 = STRIP_ROWS;
+
+impl Shared<'_> {
+    /// Whether pixel (`px`, `py`) sees a delta surface (two threads finding that at once find
+    /// the same: fixed rays decide).
+    #[inline]
+    fn sees_delta(&self, px: u32, py: u32) -> bool {
+        let Some(view) = self.delta_view.get((py * self.film.width() + px) as usize) else {
+            return false;
+        };
+        match view.load(Ordering::Relaxed) {
+            DELTA_VIEW_UNKNOWN => {
+                let sees = crate::integrator::pixel_sees_delta_surface(self.world, px, py);
+                view.store(sees as u8, Ordering::Relaxed);
+                sees
+            }
+            v => v != 0,
+        }
+    }
+
+    #[inline]
+    fn delta_block(&self, px: u32, py: u32) -> usize {
+        let blocks_per_row = self.film.width().div_ceil(DELTA_BLOCK);
+        ((py / DELTA_BLOCK) * blocks_per_row + px / DELTA_BLOCK) as usize
+    }
+
+    /// The tally of the block holding pixel (`px`, `py`), as earlier phases left it.
+    #[inline]
+    fn delta_tally(&self, px: u32, py: u32) -> DeltaTally {
+        let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) else {
+            return DeltaTally::default();
+        };
+        DeltaTally {
+            sum: t[0].load(),
+            sum_sq: t[1].load(),
+            samples: t[2].load(),
+            rest_sum: t[3].load(),
+            rest_sum_sq: t[4].load(),
+            phases: t[5].load(),
+        }
+    }
+
+    /// Stores the delta-part samples of `tally` (the backward pass's) for the block holding
+    /// pixel (`px`, `py`).
+    #[inline]
+    fn store_delta_samples(&self, px: u32, py: u32, tally: &DeltaTally) {
+        let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) else {
+            return;
+        };
+        for (slot, v) in t.iter().zip([tally.sum, tally.sum_sq, tally.samples]) {
+            slot.store(v);
+        }
+    }
+
+    /// Adds the rest of pixel (`px`, `py`)'s estimate of a phase (luminance `y`: all but its
+    /// delta part) to its block's tally, if it sees a delta surface (the resolve pass's
+    /// part; one thread resolves a tile).
+    #[inline]
+    fn add_delta_rest(&self, px: u32, py: u32, y: f32) {
+        let index = (py * self.film.width() + px) as usize;
+        if self
+            .delta_view
+            .get(index)
+            .map(|v| v.load(Ordering::Relaxed))
+            != Some(1)
+        {
+            return;
+        }
+        if let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) {
+            t[3].add(y);
+            t[4].add(y * y);
+            t[5].add(1.0);
+        }
+    }
 }
 
 /// Index of the inner-radius luminance in a pixel's gathered sums.
@@ -334,6 +421,8 @@ pub fn render_imphoton(
     } else {
         (TileGathering::all_pixels(film), 0)
     };
+    let delta_surfaces =
+        job.transport.camera_specular && world.materials.iter().any(|m| m.is_delta());
     let shared = Shared {
         world,
         film,
@@ -362,6 +451,20 @@ pub fn render_imphoton(
         batch_cap,
         emission: Mutex::new(world.lights.selection_by_power()),
         emission_tally: Mutex::new(EmissionTally::new(world.lights.group_count())),
+        delta_view: (0..if delta_surfaces {
+            film.pixel_count()
+        } else {
+            0
+        })
+            .map(|_| AtomicU8::new(DELTA_VIEW_UNKNOWN))
+            .collect(),
+        delta_tallies: (0..if delta_surfaces {
+            (film.width().div_ceil(DELTA_BLOCK) * film.height().div_ceil(DELTA_BLOCK)) as usize
+        } else {
+            0
+        })
+            .map(|_| Default::default())
+            .collect(),
     };
     // The probe's rays are part of the render's work.
     shared.groups[0]
@@ -716,21 +819,47 @@ impl PhaseRun<'_> {
             let rect = film.tile_rect(self.tiles[slot] as usize);
             let y0 = rect.y0 + (u % strips_per_tile) as u32 * STRIP_ROWS;
             let imphotons_before = local.imphotons.len();
+            // The strip's blocks: their tallies as earlier phases left them (which decide
+            // the delta chains) and what this phase adds.
+            let blocks = (rect.x1 - rect.x0).div_ceil(DELTA_BLOCK) as usize;
+            let mut past = [DeltaTally::default(); (crate::film::TILE / DELTA_BLOCK) as usize];
+            let mut now = past;
+            if !shared.delta_tallies.is_empty() {
+                for (b, t) in past.iter_mut().enumerate().take(blocks) {
+                    *t = shared.delta_tally(rect.x0 + b as u32 * DELTA_BLOCK, y0);
+                }
+            }
             for py in y0..(y0 + STRIP_ROWS).min(rect.y1) {
                 for px in rect.x0..rect.x1 {
                     let index = batch_index(slot, px, py, rect.x0, rect.y0);
-                    let rgb = backward_pixel(
+                    let b = ((px - rect.x0) / DELTA_BLOCK) as usize;
+                    let delta = if shared.sees_delta(px, py) {
+                        (past[b].chains(), Some(&mut now[b]))
+                    } else {
+                        (0, None)
+                    };
+                    let (rgb, delta_luminance) = backward_pixel(
                         world,
                         &self.params,
                         px,
                         py,
                         index,
+                        delta,
                         &mut local.imphotons,
                         counters,
                     );
                     let d = &group.slot.direct[index as usize];
                     for c in 0..3 {
                         d[c].store(rgb[c]);
+                    }
+                    d[3].store(delta_luminance);
+                }
+            }
+            if !shared.delta_tallies.is_empty() {
+                for b in 0..blocks {
+                    if now[b].samples > 0.0 {
+                        past[b].merge(&now[b]);
+                        shared.store_delta_samples(rect.x0 + b as u32 * DELTA_BLOCK, y0, &past[b]);
                     }
                 }
             }
@@ -917,6 +1046,7 @@ impl PhaseRun<'_> {
                     }
                     if rgb.iter().all(|v| v.is_finite()) && radius_bias.is_finite() {
                         w.add(x, y, rgb, radius_bias);
+                        shared.add_delta_rest(x, y, luminance_of_rgb(rgb) - d[3].load());
                     } else {
                         counters.nonfinite_discarded += 1;
                     }
