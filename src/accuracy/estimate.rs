@@ -21,9 +21,7 @@
 //! for smooth gathered light, κ = 2; 1 where caustics make edges, κ ≈ 3.41; DESIGN.md §4 takes
 //! 3.41 everywhere, which overstated the Cornell box's bias about twofold). The luminance bias
 //! is spread over the channels in proportion to the pixel's colour, and its square is
-//! corrected for the noise of the samples themselves (`E[b̄²] = B² + var(b̄)`). DESIGN.md §4
-//! takes var(b̄) as var(b)/n; the samples of a phase pair share their wavelengths and
-//! correlate, so var(b̄) is estimated from the pairs instead ([`FilmData::radius_bias`]).
+//! corrected for the noise of the samples themselves (`E[b̄²] = B² + var(b)/n`).
 //!
 //! The image error is the relative RMS error over every pixel and channel, with the same
 //! ε = (0.01 · mean)² floor as [`super::Metric::Relrmse`], so an estimate can be compared with
@@ -117,8 +115,7 @@ pub(crate) fn relative_epsilon(image_mean: f64) -> f64 {
 }
 
 /// Expected squared error of pixel `index`'s mean, per channel: (noise, squared bias). The
-/// squared bias is `b̄² − var(b̄)` of the radius-bias samples b, var(b̄) estimated with the
-/// phase pairs' correlation ([`crate::film::FilmData::radius_bias`]): unbiased, so it can be negative in a single pixel;
+/// squared bias is `b̄² − var(b)/n` of the radius-bias samples b: unbiased, so it can be negative in a single pixel;
 /// sums over many pixels are meaningful, and [`pixel_squared_error`] clamps for display.
 #[inline]
 fn pixel_error_terms(data: &FilmView, index: usize) -> ([f64; 3], [f64; 3]) {
@@ -128,9 +125,9 @@ fn pixel_error_terms(data: &FilmView, index: usize) -> ([f64; 3], [f64; 3]) {
     }
     let var = data.estimate_variance(index);
     let mean = data.mean(index);
-    let (bias_y, bias_var_of_mean) = data.radius_bias(index);
+    let (bias_y, bias_var) = data.radius_bias(index);
     let y = luminance_of_rgb(mean) as f64;
-    let bias_y2 = bias_y * bias_y - bias_var_of_mean;
+    let bias_y2 = bias_y * bias_y - bias_var / n;
     let noise = [0, 1, 2].map(|c| var[c] / n);
     let bias = [0, 1, 2].map(|c| {
         if y > 0.0 {

@@ -17,9 +17,7 @@ const MAGIC: [u8; 8] = *b"IMPHCKPT";
 // 4: film accumulators as chunks of little-endian bytes.
 // 5: ten accumulators per pixel (the green values with alternating signs).
 // 6: the film holds radius-bias samples (κ·δ, κ by the scene) where it held δ.
-// 7: twelve accumulators per pixel (luminance squares and alternating sums).
-// 8: thirteen (the radius-bias samples with alternating signs).
-const VERSION: u32 = 8;
+const VERSION: u32 = 7;
 /// No length inside a checkpoint may ask for more than this (an 8K film with its earlier
 /// part is under 5 GiB).
 const DECODE_LIMIT: usize = 1 << 34;

@@ -37,18 +37,16 @@ use std::sync::atomic::{AtomicU32, AtomicU64, Ordering, fence};
 
 /// Values stored per pixel: Σ R, Σ G, Σ B, Σ R², Σ G², Σ B², count, Σ b, Σ b², where b is
 /// an estimate's `radius_bias`, Σ ±G, the green values with alternating signs (+ for a
-/// pixel's 1st, 3rd, 5th … estimate): the difference of its two halves' sums, the same
+/// pixel's 1st, 3rd, 5th … estimate): the difference of its two halves' sums, and the same
 /// two moments of the luminance Y (Σ Y², Σ ±Y; Σ Y is linear in Σ R, G, B), so that the
-/// error can be estimated in luminance too ([`FilmData::luminance`]), and Σ ±b, the
-/// radius-bias samples with the same alternating signs ([`FilmData::radius_bias`]).
-pub const VALUES_PER_PIXEL: usize = 13;
+/// error can be estimated in luminance too ([`FilmData::luminance`]).
+pub const VALUES_PER_PIXEL: usize = 12;
 const COUNT: usize = 6;
 const DELTA: usize = 7;
 const DELTA_SQ: usize = 8;
 const ALTERNATING_G: usize = 9;
 const Y_SQ: usize = 10;
 const ALTERNATING_Y: usize = 11;
-const ALTERNATING_DELTA: usize = 12;
 
 /// Tile edge in pixels: films are written tile by tile.
 pub const TILE: u32 = 32;
@@ -125,7 +123,6 @@ impl TileWriter<'_> {
             let d = radius_bias as f64;
             v[DELTA].store(v[DELTA].load() + d);
             v[DELTA_SQ].store(v[DELTA_SQ].load() + d * d);
-            v[ALTERNATING_DELTA].store(v[ALTERNATING_DELTA].load() + sign * d);
         }
     }
 }
@@ -666,22 +663,8 @@ impl FilmData {
         half_difference_variance(v[1], v[ALTERNATING_G], v[COUNT])
     }
 
-    /// Mean radius-bias sample b̄ of pixel `index` and an unbiased estimate of that mean's
-    /// variance (infinite with fewer than two estimates), which the squared bias subtracts
-    /// from b̄² (`accuracy::estimate`).
-    ///
-    /// A pixel's estimates come in pairs that share their wavelengths (phases 1 and 2, 3 and
-    /// 4, …: `integrator::PhaseParams::new`), so the two bias samples of a pair correlate
-    /// (covariance c) and `s²/n` understates the mean's variance, which is (V + c)/n for a
-    /// sample variance V. Two sums tell V and c apart: the halves' difference D = Σ ±b has
-    /// E[D²] = n (V − c), and the squared deviations S = Σ (b − b̄)² have E[S] = (n − 1) V − c,
-    /// so V = E[S − D²/n] / (n − 2) and var(b̄) = (2V − D²/n)/n, estimated without bias from n ≥
-    /// 3 samples. Where a pair's samples are independent that is s²/n again; where they are
-    /// equal, D = 0 and it is twice that. With 2 samples, one pair, V and c cannot be told
-    /// apart: s²/n, as if independent. Measured on the glass-sphere caustic, where κ² = 11.6
-    /// magnifies the difference (README, "Accuracy"). Like the halves' noise figure it is one
-    /// degree of freedom per pixel, meant to be summed over many; a single pixel's value can
-    /// be negative.
+    /// Mean radius-bias sample of pixel `index` and the sample variance of one sample
+    /// (infinite with fewer than two estimates).
     #[inline]
     pub fn radius_bias(&self, index: usize) -> (f64, f64) {
         let v = self.pixel(index);
@@ -690,13 +673,7 @@ impl FilmData {
             return (0.0, f64::INFINITY);
         }
         let mean = v[DELTA] / n;
-        let deviations = (v[DELTA_SQ] - v[DELTA] * mean).max(0.0);
-        if n < 3.0 {
-            return (mean, deviations / (n - 1.0) / n);
-        }
-        let halves = v[ALTERNATING_DELTA] * v[ALTERNATING_DELTA] / n;
-        let variance = (deviations - halves) / (n - 2.0);
-        (mean, (2.0 * variance - halves) / n)
+        (mean, ((v[DELTA_SQ] - v[DELTA] * mean) / (n - 1.0)).max(0.0))
     }
 
     /// This film's colour channels, as error estimates read them.
@@ -872,62 +849,6 @@ mod tests {
         let data = paired.snapshot();
         assert!(data.estimate_variance(0)[1] > 0.05);
         assert!(data.half_difference_variance_g(0).unwrap() < 1e-12);
-    }
-
-    /// Over `pixels` pixels of `n` radius-bias samples each, drawn pair by pair by `pair`:
-    /// the mean and the standard error of the pixels' estimated variance of their mean.
-    fn estimated_bias_variance_of_mean(
-        pixels: u32,
-        n: u32,
-        mut pair: impl FnMut() -> (f32, f32),
-    ) -> (f64, f64) {
-        let film = Film::new(pixels, 1);
-        for x in 0..pixels {
-            for _ in 0..n / 2 {
-                let (a, b) = pair();
-                film.write_tile(x as usize / TILE as usize, |w| {
-                    w.add(x, 0, [0.0, 1.0, 0.0], a);
-                    w.add(x, 0, [0.0, 1.0, 0.0], b);
-                });
-            }
-        }
-        let data = film.snapshot();
-        let v: Vec<f64> = (0..pixels as usize)
-            .map(|i| data.radius_bias(i).1)
-            .collect();
-        let mean = v.iter().sum::<f64>() / v.len() as f64;
-        let spread = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
-        (mean, (spread / v.len() as f64).sqrt())
-    }
-
-    #[test]
-    fn the_radius_bias_mean_variance_counts_the_correlation_within_phase_pairs() {
-        let (pixels, n) = (4000u32, 8u32);
-        let mut rng = crate::util::Rng::new(11, 3);
-        // Independent samples, uniform on [0, 2): var(b̄) = (1/3)/8.
-        let (iid, iid_error) = estimated_bias_variance_of_mean(pixels, n, || {
-            (rng.next_f32() * 2.0, rng.next_f32() * 2.0)
-        });
-        let expected = 1.0 / 3.0 / n as f64;
-        assert!(
-            (iid - expected).abs() < 5.0 * iid_error,
-            "{iid} against {expected}"
-        );
-        // Pairs sharing a part u (uniform on [0, 2)) plus their own e (uniform on [0, 1)):
-        // a pair's sum 2u + e₁ + e₂ has variance 4/3 + 2/12 = 3/2, and b̄ = Σ pairs / n has
-        // variance (n/2) · 3/2 / n². s²/n would say about half of that (0.046), the
-        // estimate without the halves' correction 0.082.
-        let (paired, paired_error) = estimated_bias_variance_of_mean(pixels, n, || {
-            let u = rng.next_f32() * 2.0;
-            (u + rng.next_f32(), u + rng.next_f32())
-        });
-        let expected = (n / 2) as f64 * 1.5 / (n * n) as f64;
-        assert!(
-            (paired - expected).abs() < 5.0 * paired_error,
-            "{paired} against {expected}"
-        );
-        // Tight enough to tell the uncorrected estimate (0.0819) from the truth (0.0938).
-        assert!(5.0 * paired_error < expected - 0.0819, "{paired_error}");
     }
 
     #[test]

@@ -13,6 +13,10 @@
 //!   imphoton — by the power heuristic ([`super::mis`] derives the weights). Merging then
 //!   carries what only light paths find (caustics, light leaving a guide) and fades where
 //!   camera paths do better (diffuse interreflection), more so as the radius shrinks.
+//!
+//! In both, a pixel that sees a delta surface also traces delta chains ([`DeltaTally`]):
+//! more camera rays for the emission its paths meet along delta bounces alone, which no other
+//! strategy finds (an addition to DESIGN.md §1, 2026-12-18).
 
 use super::camera_walk::walk_past_imphoton;
 use super::mis::LightMis;
