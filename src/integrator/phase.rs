@@ -369,7 +369,15 @@ pub struct DeltaTally {
     pub rest_sum: f32,
     pub rest_sum_sq: f32,
     pub phases: f32,
+    /// Squared deviations of the part's samples from their own pixel's and phase's mean, and
+    /// their degrees of freedom: its spread within pixels, free of the differences between
+    /// the block's pixels.
+    pub within_sq: f32,
+    pub within_dof: f32,
 }
+
+/// Degrees of freedom of the within-pixel spread from which it decides over the pooled one.
+const WITHIN_MIN_DOF: f32 = 8.0;
 
 impl DeltaTally {
     /// Delta chains for the block's next phase. A pixel's per-phase variance is σ²/(1 + K)
@@ -378,22 +386,31 @@ impl DeltaTally {
     /// at [`DELTA_CHAIN_SAMPLES`]). The rest's noise must be measured, not assumed: taken as
     /// half the pixels' mean, it gave the glass-sphere caustic (whose gathered part is far
     /// noisier per phase) chains at every pixel of the ball's light images, and half its
-    /// phases. A block whose delta part never varied traces none; its camera paths keep
-    /// sampling the part, so a rare emitter image found later raises K.
+    /// phases. σ² is the part's spread within pixels once a block has [`WITHIN_MIN_DOF`] of it
+    /// (spread over the block's pixels also counts how they differ from each other: an
+    /// emitter image's edge made the caustic sphere's light images ask for chains they did
+    /// not need), else over the block. A block whose delta part never varied traces none (its
+    /// camera paths keep sampling the part, so a rare emitter image found later raises K);
+    /// one where it did keeps at least one chain, so the spread within pixels stays measured.
     pub fn chains(&self) -> u32 {
         if self.samples < 2.0 || self.phases < 2.0 {
             return DELTA_CHAINS_WARM_UP;
         }
-        let variance = sample_variance_f32(self.sum, self.sum_sq, self.samples);
+        let pooled = sample_variance_f32(self.sum, self.sum_sq, self.samples);
         let rest = sample_variance_f32(self.rest_sum, self.rest_sum_sq, self.phases);
-        if !(variance > 0.0) {
+        if !(pooled > 0.0) {
             return 0;
         }
         if !(rest > 0.0) {
             return DELTA_CHAIN_SAMPLES;
         }
+        let variance = if self.within_dof >= WITHIN_MIN_DOF {
+            self.within_sq / self.within_dof
+        } else {
+            pooled
+        };
         let k = (variance / rest).sqrt().ceil() - 1.0;
-        k.clamp(0.0, DELTA_CHAIN_SAMPLES as f32) as u32
+        k.clamp(1.0, DELTA_CHAIN_SAMPLES as f32) as u32
     }
 
     /// Adds `other`'s samples.
@@ -405,6 +422,8 @@ impl DeltaTally {
         self.rest_sum += other.rest_sum;
         self.rest_sum_sq += other.rest_sum_sq;
         self.phases += other.phases;
+        self.within_sq += other.within_sq;
+        self.within_dof += other.within_dof;
     }
 
     #[inline]
@@ -446,6 +465,16 @@ pub fn backward_pixel(
     let pixel = py * world.camera.width + px;
     let mut rgb = [0.0f32; 3];
     let mut delta_luminance = 0.0f32;
+    // This pixel's samples of the delta part, for the spread within it (Welford).
+    let (mut n, mut mean, mut m2) = (0.0f32, 0.0f32, 0.0f32);
+    let mut within = |y: f32| {
+        if y.is_finite() {
+            n += 1.0;
+            let d = y - mean;
+            mean += d / n;
+            m2 += d * (y - mean);
+        }
+    };
     let share = 1.0 / params.camera_paths as f32;
     let delta_share = 1.0 / (params.camera_paths + delta_chains) as f32;
     let mut add = |l: &SampledSpectrum, wl: &Wavelengths, counters: &mut Counters| {
@@ -473,6 +502,7 @@ pub fn backward_pixel(
             let c = super::guarded_rgb(&delta_part, &wl, counters).unwrap_or([0.0; 3]);
             let y = luminance_of_rgb(c);
             t.add_sample(y / share);
+            within(y / share);
             delta_luminance += y * (delta_share / share);
         }
     }
@@ -483,8 +513,15 @@ pub fn backward_pixel(
         let y = luminance_of_rgb(add(&l, &wl, counters).unwrap_or([0.0; 3]));
         if let Some(t) = tally.as_deref_mut() {
             t.add_sample(y / delta_share);
+            within(y / delta_share);
         }
         delta_luminance += y;
+    }
+    if let Some(t) = tally
+        && n >= 2.0
+    {
+        t.within_sq += m2;
+        t.within_dof += n - 1.0;
     }
     (rgb, delta_luminance)
 }
@@ -1123,6 +1160,14 @@ mod tests {
         assert_eq!(tally(&rare, &[1.0, 1.1, 0.9]).chains(), DELTA_CHAIN_SAMPLES);
         // A noisy rest asks for fewer.
         assert!(tally(&rare, &[0.0, 300.0, 0.0, 300.0]).chains() < DELTA_CHAIN_SAMPLES);
+        // Pixels that differ from each other but not within themselves (an emitter image's
+        // edge across the block): the spread within pixels decides, and keeps one chain.
+        let mut edge = tally(&ys, &[1.0, 2.0, 3.0]);
+        edge.within_sq = 0.01 * 100.0;
+        edge.within_dof = 100.0;
+        assert_eq!(edge.chains(), 1);
+        edge.within_dof = WITHIN_MIN_DOF / 2.0;
+        assert_eq!(edge.chains(), 2, "too little spread within pixels yet");
         // A merged tally is the tally of all samples.
         let (mut a, b) = (tally(&ys[..100], &[1.0]), tally(&ys[100..], &[2.0, 3.0]));
         a.merge(&b);

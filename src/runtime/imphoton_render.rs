@@ -262,11 +262,11 @@ struct Shared<'a> {
     /// Per pixel, whether it sees a delta surface ([`crate::integrator::pixel_sees_delta_surface`]),
     /// found the first time the pixel is rendered ([`DELTA_VIEW_UNKNOWN`] until then), and
     /// per [`DELTA_BLOCK`]² block of pixels its [`DeltaTally`] (`sum`, `sum_sq`, `samples`,
-    /// `rest_sum`, `rest_sum_sq`, `phases`); both empty where the world has no delta surface. A block
+    /// `rest_sum`, `rest_sum_sq`, `phases`, `within_sq`, `within_dof`); both empty where the world has no delta surface. A block
     /// lies in one backward strip, which one thread renders in a phase, and phases are
     /// ordered by barriers: plain loads and stores.
     delta_view: Vec<AtomicU8>,
-    delta_tallies: Vec<[AtomicF32; 6]>,
+    delta_tallies: Vec<[AtomicF32; 8]>,
 }
 
 const DELTA_VIEW_UNKNOWN: u8 = u8::MAX;
@@ -311,19 +311,24 @@ impl Shared<'_> {
             rest_sum: t[3].load(),
             rest_sum_sq: t[4].load(),
             phases: t[5].load(),
+            within_sq: t[6].load(),
+            within_dof: t[7].load(),
         }
     }
 
-    /// Stores the delta-part samples of `tally` (the backward pass's) for the block holding
-    /// pixel (`px`, `py`).
+    /// Stores the delta-part samples and within-pixel spread of `tally` (the backward pass's)
+    /// for the block holding pixel (`px`, `py`).
     #[inline]
     fn store_delta_samples(&self, px: u32, py: u32, tally: &DeltaTally) {
         let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) else {
             return;
         };
-        for (slot, v) in t.iter().zip([tally.sum, tally.sum_sq, tally.samples]) {
+        let samples = [tally.sum, tally.sum_sq, tally.samples];
+        for (slot, v) in t[..3].iter().zip(samples) {
             slot.store(v);
         }
+        t[6].store(tally.within_sq);
+        t[7].store(tally.within_dof);
     }
 
     /// Adds the rest of pixel (`px`, `py`)'s estimate of a phase (luminance `y`: all but its
