@@ -39,6 +39,24 @@ pub(crate) fn emission_pdf(ng: Vec3, dir: Vec3) -> f32 {
     dir.dot(ng).max(0.0) * std::f32::consts::FRAC_1_PI
 }
 
+/// The next surface a path meets along the ray (`o`, `d`), with its material, and the
+/// throughput `beta` carried through the medium it crossed (Beer–Lambert inside absorbing
+/// dielectrics); one closest-hit ray counted. `None` where the ray leaves the scene.
+#[inline]
+pub(crate) fn next_hit<'w>(
+    world: &'w World,
+    (o, d): (Vec3, Vec3),
+    beta: &mut SampledSpectrum,
+    wl: &Wavelengths,
+    counters: &mut Counters,
+) -> Option<(SurfaceHit, &'w crate::materials::Material)> {
+    counters.rays += 1;
+    let hit = world.intersect(o, d, f32::INFINITY)?;
+    let mat = world.material(hit.material);
+    *beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, wl);
+    Some((hit, mat))
+}
+
 /// Russian roulette, the one rule every path here plays: survival in proportion to
 /// `carried` (the throughput relative to what the path started with, refraction's radiance
 /// scaling undone), and no roulette once that reaches 1. Inside glass β is small only because

@@ -1,7 +1,7 @@
 //! The reference method: unidirectional path tracing with next-event estimation, BSDF
 //! sampling combined by the power heuristic, and Russian roulette.
 
-use super::{Transport, guarded_rgb};
+use super::{Transport, guarded_rgb, next_hit};
 use crate::materials::TransportMode;
 use crate::sampling::{PathSampler, Role, Sampler, SamplerKind, power_heuristic};
 use crate::spectral::{SampledSpectrum, Wavelengths};
@@ -97,12 +97,9 @@ pub fn trace_radiance<S: Sampler>(
     let mut diffuse_vertices = 0u32;
     let mut delta_since_diffuse = false;
     for depth in 0..settings.max_depth {
-        counters.rays += 1;
-        let Some(hit) = world.intersect(o, d, f32::INFINITY) else {
+        let Some((hit, mat)) = next_hit(world, (o, d), &mut beta, wl, counters) else {
             break;
         };
-        let mat = world.material(hit.material);
-        beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, wl);
         let wo = -d;
 
         let emission_wanted = match diffuse_vertices {

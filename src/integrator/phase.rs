@@ -21,7 +21,7 @@
 use super::camera_walk::walk_past_imphoton;
 use super::mis::LightMis;
 use super::path::direct_light;
-use super::{Transport, emitter_hit_pdf, russian_roulette};
+use super::{Transport, emitter_hit_pdf, next_hit, russian_roulette};
 use crate::imphoton::{GlossyRecord, Imphoton, SECONDARY_TERMINATED, Visit};
 use crate::lights::EmissionSelection;
 use crate::materials::{Bsdf, ShadingGeometry, TransportMode, shading_normal_correction};
@@ -546,12 +546,9 @@ fn delta_chain_emission<S: Sampler>(
     let mut l = SampledSpectrum::ZERO;
     let mut eta_scale = 1.0f32;
     for chain in 0..params.max_depth {
-        counters.rays += 1;
-        let Some(hit) = world.intersect(o, d, f32::INFINITY) else {
+        let Some((hit, mat)) = next_hit(world, (o, d), &mut beta, &wl, counters) else {
             break;
         };
-        let mat = world.material(hit.material);
-        beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, &wl);
         let wo = -d;
         if mat.is_emissive() {
             l += beta * mat.emitted(wo, hit.geo.ng, &wl);
@@ -612,12 +609,9 @@ pub(crate) fn camera_path<S: Sampler>(
     let mut prefix_vertices = 0u32;
     let mut prefix_pdf = 0.0f32;
     for _ in 0..params.max_depth {
-        counters.rays += 1;
-        let Some(hit) = world.intersect(o, d, f32::INFINITY) else {
+        let Some((hit, mat)) = next_hit(world, (o, d), &mut beta, &wl, counters) else {
             break;
         };
-        let mat = world.material(hit.material);
-        beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, &wl);
         let wo = -d;
         if mat.is_emissive() {
             let w = if prefix_pdf > 0.0 {
@@ -873,13 +867,10 @@ pub(crate) fn forward_path_with<S: Sampler>(
     // light) adds caustics, after one or more indirect diffuse light.
     let mut diffuse_vertices = 0u32;
     for depth in 1..=params.max_depth {
-        counters.rays += 1;
         counters.forward_rays += 1;
-        let Some(hit) = world.intersect(o, d, f32::INFINITY) else {
+        let Some((hit, mat)) = next_hit(world, (o, d), &mut beta, &wl, counters) else {
             break;
         };
-        let mat = world.material(hit.material);
-        beta *= mat.interior_transmittance(d, hit.geo.ng, hit.t, &wl);
         let wi = -d;
         if mis_on {
             let cos_in = wi.dot(hit.geo.ng).abs();

@@ -261,15 +261,25 @@ struct Shared<'a> {
     emission_tally: Mutex<EmissionTally>,
     /// Per pixel, whether it sees a delta surface ([`crate::integrator::pixel_sees_delta_surface`]),
     /// found the first time the pixel is rendered ([`DELTA_VIEW_UNKNOWN`] until then), and
-    /// per [`DELTA_BLOCK`]² block of pixels its [`DeltaTally`] (`sum`, `sum_sq`, `samples`,
-    /// `rest_sum`, `rest_sum_sq`, `phases`, `within_sq`, `within_dof`); both empty where the world has no delta surface. A block
-    /// lies in one backward strip, which one thread renders in a phase, and phases are
-    /// ordered by barriers: plain loads and stores.
+    /// per [`DELTA_BLOCK`]² block of pixels its [`DeltaTally`] (fields at the `TALLY_*`
+    /// places); both empty where the world has no delta surface. A block lies in one
+    /// backward strip, which one thread renders in a phase, and one tile, which one thread
+    /// resolves; phases and passes are ordered by barriers: plain loads and stores.
     delta_view: Vec<AtomicU8>,
     delta_tallies: Vec<[AtomicF32; 8]>,
 }
 
 const DELTA_VIEW_UNKNOWN: u8 = u8::MAX;
+/// Where a block's [`DeltaTally`] fields lie: the backward pass writes the delta part's
+/// samples and spread within pixels, the resolve pass the rest of the estimates.
+const TALLY_SUM: usize = 0;
+const TALLY_SUM_SQ: usize = 1;
+const TALLY_SAMPLES: usize = 2;
+const TALLY_REST_SUM: usize = 3;
+const TALLY_REST_SUM_SQ: usize = 4;
+const TALLY_PHASES: usize = 5;
+const TALLY_WITHIN_SQ: usize = 6;
+const TALLY_WITHIN_DOF: usize = 7;
 /// Edge in pixels of the blocks whose delta tallies decide their delta chains: a backward
 /// strip's height, so a strip holds whole blocks.
 const DELTA_BLOCK: u32 = STRIP_ROWS;
@@ -305,14 +315,14 @@ impl Shared<'_> {
             return DeltaTally::default();
         };
         DeltaTally {
-            sum: t[0].load(),
-            sum_sq: t[1].load(),
-            samples: t[2].load(),
-            rest_sum: t[3].load(),
-            rest_sum_sq: t[4].load(),
-            phases: t[5].load(),
-            within_sq: t[6].load(),
-            within_dof: t[7].load(),
+            sum: t[TALLY_SUM].load(),
+            sum_sq: t[TALLY_SUM_SQ].load(),
+            samples: t[TALLY_SAMPLES].load(),
+            rest_sum: t[TALLY_REST_SUM].load(),
+            rest_sum_sq: t[TALLY_REST_SUM_SQ].load(),
+            phases: t[TALLY_PHASES].load(),
+            within_sq: t[TALLY_WITHIN_SQ].load(),
+            within_dof: t[TALLY_WITHIN_DOF].load(),
         }
     }
 
@@ -323,12 +333,11 @@ impl Shared<'_> {
         let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) else {
             return;
         };
-        let samples = [tally.sum, tally.sum_sq, tally.samples];
-        for (slot, v) in t[..3].iter().zip(samples) {
-            slot.store(v);
-        }
-        t[6].store(tally.within_sq);
-        t[7].store(tally.within_dof);
+        t[TALLY_SUM].store(tally.sum);
+        t[TALLY_SUM_SQ].store(tally.sum_sq);
+        t[TALLY_SAMPLES].store(tally.samples);
+        t[TALLY_WITHIN_SQ].store(tally.within_sq);
+        t[TALLY_WITHIN_DOF].store(tally.within_dof);
     }
 
     /// Adds the rest of pixel (`px`, `py`)'s estimate of a phase (luminance `y`: all but its
@@ -346,9 +355,9 @@ impl Shared<'_> {
             return;
         }
         if let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) {
-            t[3].add(y);
-            t[4].add(y * y);
-            t[5].add(1.0);
+            t[TALLY_REST_SUM].add(y);
+            t[TALLY_REST_SUM_SQ].add(y * y);
+            t[TALLY_PHASES].add(1.0);
         }
     }
 }
@@ -428,6 +437,12 @@ pub fn render_imphoton(
     };
     let delta_surfaces =
         job.transport.camera_specular && world.materials.iter().any(|m| m.is_delta());
+    let (delta_pixels, delta_blocks) = if delta_surfaces {
+        let blocks = film.width().div_ceil(DELTA_BLOCK) * film.height().div_ceil(DELTA_BLOCK);
+        (film.pixel_count(), blocks as usize)
+    } else {
+        (0, 0)
+    };
     let shared = Shared {
         world,
         film,
@@ -456,20 +471,10 @@ pub fn render_imphoton(
         batch_cap,
         emission: Mutex::new(world.lights.selection_by_power()),
         emission_tally: Mutex::new(EmissionTally::new(world.lights.group_count())),
-        delta_view: (0..if delta_surfaces {
-            film.pixel_count()
-        } else {
-            0
-        })
+        delta_view: (0..delta_pixels)
             .map(|_| AtomicU8::new(DELTA_VIEW_UNKNOWN))
             .collect(),
-        delta_tallies: (0..if delta_surfaces {
-            (film.width().div_ceil(DELTA_BLOCK) * film.height().div_ceil(DELTA_BLOCK)) as usize
-        } else {
-            0
-        })
-            .map(|_| Default::default())
-            .collect(),
+        delta_tallies: (0..delta_blocks).map(|_| Default::default()).collect(),
     };
     // The probe's rays are part of the render's work.
     shared.groups[0]
