@@ -13,9 +13,10 @@ pub use mis::{CameraMis, LightMis, merge_weight};
 pub use path::{PathSettings, path_sample, trace_radiance};
 pub use phase::{
     DEFAULT_ALPHA, DEFAULT_RADIUS_SCALE, DELTA_CHAIN_SAMPLES, DeltaTally, Estimator, GatherPoint,
-    PhaseParams, RadiusSchedule, backward_pixel, bias_per_delta, default_light_paths_per_pixel,
-    default_radius_scale, forward_path, gather_contribution, gather_normalisation,
-    gathered_estimate, initial_radius, pixel_sees_delta_surface, radius_bias_per_delta,
+    Moments, PhaseParams, RadiusSchedule, backward_pixel, bias_per_delta,
+    default_light_paths_per_pixel, default_radius_scale, forward_path, gather_contribution,
+    gather_normalisation, gathered_estimate, initial_radius, pixel_sees_delta_surface,
+    radius_bias_per_delta,
 };
 pub use probe::{PROBE_GRID, ViewProbe, probe_view};
 

@@ -333,7 +333,12 @@ fn bsdf_sampled_emission<S: Sampler>(
 /// probe, 2026-12-18, Intel Xeon, 60 s seeds 1 and 2) the seed-to-seed difference fell from
 /// 4.96 % to 3.76 % and the pixels differing by more than 50 % from 98 to 31. A chain is
 /// cheap (a ray per delta bounce; no next-event estimation, no imphoton), so such pixels
-/// average this part over more of them.
+/// average this part over more of them. The LED images seen through the wedge are mostly
+/// seen after two Fresnel reflections of a few per cent each, which a camera path choosing
+/// its lobes finds once in hundreds of samples: chains follow both lobes of their first
+/// glass vertices (see [`delta_chain_emission`]; 2026-12-18 evening, Intel Xeon, booth seeds
+/// 1 and 2, 60 s: 46 pixels differing by more than 50 % against 76 with chains choosing
+/// lobes, the same session).
 pub const DELTA_CHAIN_SAMPLES: u32 = 16;
 
 /// Delta chains of a pixel that sees a delta surface before its tally knows better.
@@ -354,8 +359,8 @@ pub fn pixel_sees_delta_surface(world: &World, px: u32, py: u32) -> bool {
 }
 
 /// What the past phases of a block of pixels saw along delta bounces alone: the luminance of
-/// each sample of that part (a camera path's or a delta chain's, at full weight), and of the
-/// rest of its pixels' estimates per phase (camera side and gathered part, less the delta
+/// each camera path's sample of that part and of each delta chain's (at full weight), and of
+/// the rest of its pixels' estimates per phase (camera side and gathered part, less the delta
 /// part). It decides the block's delta chains ([`Self::chains`]) from earlier phases only,
 /// so every phase's estimate stays unbiased given the past. A block, not a pixel: the
 /// emitter images that need chains are found so rarely that one pixel's camera paths alone
@@ -363,93 +368,119 @@ pub fn pixel_sees_delta_surface(world: &World, px: u32, py: u32) -> bool {
 /// no chains.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct DeltaTally {
-    pub sum: f32,
-    pub sum_sq: f32,
-    pub samples: f32,
-    pub rest_sum: f32,
-    pub rest_sum_sq: f32,
-    pub phases: f32,
-    /// Squared deviations of the part's samples from their own pixel's and phase's mean, and
-    /// their degrees of freedom: its spread within pixels, free of the differences between
-    /// the block's pixels.
+    /// Camera paths' samples: a camera path chooses one lobe at each glass vertex.
+    pub camera: Moments,
+    /// Delta chains' samples: a chain follows both lobes of its first glass vertices.
+    pub chain: Moments,
+    /// The rest of each pixel's phase estimate.
+    pub rest: Moments,
+    /// Squared deviations of the chains' samples from their own pixel's and phase's mean,
+    /// and their degrees of freedom: the chains' spread within pixels, free of the
+    /// differences between the block's pixels.
     pub within_sq: f32,
     pub within_dof: f32,
+}
+
+/// Sum, sum of squares and count of a set of samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Moments {
+    pub sum: f32,
+    pub sum_sq: f32,
+    pub n: f32,
+}
+
+impl Moments {
+    #[inline]
+    pub fn add(&mut self, y: f32) {
+        if y.is_finite() {
+            self.sum += y;
+            self.sum_sq += y * y;
+            self.n += 1.0;
+        }
+    }
+
+    #[inline]
+    fn merge(&mut self, other: &Moments) {
+        self.sum += other.sum;
+        self.sum_sq += other.sum_sq;
+        self.n += other.n;
+    }
+
+    /// Sample variance (0 where rounding makes it negative; NaN below 2 samples).
+    #[inline]
+    fn variance(&self) -> f32 {
+        if self.n < 2.0 {
+            return f32::NAN;
+        }
+        ((self.sum_sq - self.sum * self.sum / self.n) / (self.n - 1.0)).max(0.0)
+    }
 }
 
 /// Degrees of freedom of the within-pixel spread from which it decides over the pooled one.
 const WITHIN_MIN_DOF: f32 = 8.0;
 
 impl DeltaTally {
-    /// Delta chains for the block's next phase. A pixel's per-phase variance is σ²/(1 + K)
-    /// (σ² the delta part's per sample) plus the rest's, V; with a chain costing about what
-    /// the rest of a pixel's phase does, variance × time is least near 1 + K = σ/√V (capped
-    /// at [`DELTA_CHAIN_SAMPLES`]). The rest's noise must be measured, not assumed: taken as
-    /// half the pixels' mean, it gave the glass-sphere caustic (whose gathered part is far
-    /// noisier per phase) chains at every pixel of the ball's light images, and half its
-    /// phases. σ² is the part's spread within pixels once a block has [`WITHIN_MIN_DOF`] of it
-    /// (spread over the block's pixels also counts how they differ from each other: an
-    /// emitter image's edge made the caustic sphere's light images ask for chains they did
-    /// not need), else over the block. A block whose delta part never varied traces none (its
-    /// camera paths keep sampling the part, so a rare emitter image found later raises K);
-    /// one where it did keeps at least one chain, so the spread within pixels stays measured.
+    /// Delta chains for the block's next phase. With K chains carrying the delta part, a
+    /// pixel's per-phase variance is σ²/K (σ² a chain's) plus the rest's, V; with a chain
+    /// costing about what the rest of a pixel's phase does, variance × time is least near
+    /// K = σ/√V (capped at [`DELTA_CHAIN_SAMPLES`]). Where that is below ½ the chains are not
+    /// worth their rays and the camera paths carry the part (K = 0) — unless their one-lobe
+    /// samples of it vary more than the rest does, when one chain (both lobes) replaces
+    /// them. The rest's noise must be measured, not assumed: taken as half the pixels'
+    /// mean, it gave the glass-sphere caustic (whose gathered part is far noisier per phase)
+    /// chains at every pixel of the ball's light images, and half its phases. σ² is the
+    /// chains' spread within pixels once a block has [`WITHIN_MIN_DOF`] of it (spread over
+    /// the block's pixels also counts how they differ from each other: an emitter image's
+    /// edge made the caustic sphere's light images ask for chains they did not need), else
+    /// over the block. A block whose delta part never varied in any camera path traces
+    /// none (the camera paths keep sampling it, so a rare emitter image found later starts
+    /// chains).
     pub fn chains(&self) -> u32 {
-        if self.samples < 2.0 || self.phases < 2.0 {
+        if self.camera.n < 2.0 || self.rest.n < 2.0 {
             return DELTA_CHAINS_WARM_UP;
         }
-        let pooled = sample_variance_f32(self.sum, self.sum_sq, self.samples);
-        let rest = sample_variance_f32(self.rest_sum, self.rest_sum_sq, self.phases);
-        if !(pooled > 0.0) {
+        let camera = self.camera.variance();
+        if !(camera > 0.0) {
             return 0;
         }
+        let rest = self.rest.variance();
         if !(rest > 0.0) {
             return DELTA_CHAIN_SAMPLES;
         }
-        let variance = if self.within_dof >= WITHIN_MIN_DOF {
+        let chain = if self.within_dof >= WITHIN_MIN_DOF {
             self.within_sq / self.within_dof
+        } else if self.chain.n >= 2.0 {
+            self.chain.variance()
         } else {
-            pooled
+            camera
         };
-        let k = (variance / rest).sqrt().ceil() - 1.0;
-        k.clamp(1.0, DELTA_CHAIN_SAMPLES as f32) as u32
+        let k = (chain / rest).sqrt();
+        if k >= 0.5 {
+            k.ceil().min(DELTA_CHAIN_SAMPLES as f32) as u32
+        } else {
+            u32::from(camera > rest)
+        }
     }
 
     /// Adds `other`'s samples.
     #[inline]
     pub fn merge(&mut self, other: &DeltaTally) {
-        self.sum += other.sum;
-        self.sum_sq += other.sum_sq;
-        self.samples += other.samples;
-        self.rest_sum += other.rest_sum;
-        self.rest_sum_sq += other.rest_sum_sq;
-        self.phases += other.phases;
+        self.camera.merge(&other.camera);
+        self.chain.merge(&other.chain);
+        self.rest.merge(&other.rest);
         self.within_sq += other.within_sq;
         self.within_dof += other.within_dof;
     }
-
-    #[inline]
-    fn add_sample(&mut self, y: f32) {
-        if y.is_finite() {
-            self.sum += y;
-            self.sum_sq += y * y;
-            self.samples += 1.0;
-        }
-    }
-}
-
-/// Sample variance of `n` ≥ 2 values from their sum and sum of squares (0 if rounding makes
-/// it negative).
-#[inline]
-fn sample_variance_f32(sum: f32, squares: f32, n: f32) -> f32 {
-    ((squares - sum * sum / n) / (n - 1.0)).max(0.0)
 }
 
 /// The backward pass for one pixel: its camera paths of this phase follow delta bounces and
 /// lobes too narrow to gather on (with next-event estimation at the latter) to their first
 /// vertex that gathers ([`crate::materials::Material::gathers`]) and leave an imphoton in `out`, whose gathers
-/// go to accumulator `slot`; the `mis` estimator goes on past it. `delta_chains` more camera
-/// rays estimate again what the paths see along delta bounces alone, which all of them then
-/// share, and `tally` (for a pixel that sees a delta surface, [`pixel_sees_delta_surface`])
-/// takes in this phase's samples of that part. Returns the camera side's part of the
+/// go to accumulator `slot`; the `mis` estimator goes on past it. Where `delta_chains` > 0,
+/// that many delta chains ([`delta_chain_emission`]) carry what the pixel sees along delta
+/// bounces alone, in place of the camera paths (whose samples of it still go to the tally),
+/// and `tally` (for a pixel that sees a delta surface, [`pixel_sees_delta_surface`]) takes
+/// in this phase's samples of that part. Returns the camera side's part of the
 /// pixel's phase estimate (linear Rec.709) and the luminance of its delta part.
 #[allow(clippy::too_many_arguments)]
 pub fn backward_pixel(
@@ -476,7 +507,15 @@ pub fn backward_pixel(
         }
     };
     let share = 1.0 / params.camera_paths as f32;
-    let delta_share = 1.0 / (params.camera_paths + delta_chains) as f32;
+    // Where the pixel traces chains they carry its delta part alone: a chain follows both
+    // lobes of its first glass vertices, a camera path one, so the camera path's sample of
+    // the part is the noisier by far (the booth's LED glints: found at a few per cent, then
+    // at full weight) and would add its spikes at any share.
+    let (camera_delta_share, chain_share) = if delta_chains > 0 {
+        (0.0, 1.0 / delta_chains as f32)
+    } else {
+        (share, 0.0)
+    };
     let mut add = |l: &SampledSpectrum, wl: &Wavelengths, counters: &mut Counters| {
         let c = super::guarded_rgb(l, wl, counters)?;
         for k in 0..3 {
@@ -492,7 +531,7 @@ pub fn backward_pixel(
             px,
             py,
             slot,
-            (share, delta_share),
+            (share, camera_delta_share),
             &mut sampler,
             out,
             counters,
@@ -501,19 +540,22 @@ pub fn backward_pixel(
         if let Some(t) = tally.as_deref_mut() {
             let c = super::guarded_rgb(&delta_part, &wl, counters).unwrap_or([0.0; 3]);
             let y = luminance_of_rgb(c);
-            t.add_sample(y / share);
-            within(y / share);
-            delta_luminance += y * (delta_share / share);
+            t.camera.add(y / share);
+            if delta_chains == 0 {
+                delta_luminance += y;
+            }
         }
     }
     for chain in 0..delta_chains {
         let mut sampler = params.delta_chain_sampler(pixel, chain, delta_chains);
-        let (l, wl) =
-            delta_chain_emission(world, params, px, py, delta_share, &mut sampler, counters);
-        let y = luminance_of_rgb(add(&l, &wl, counters).unwrap_or([0.0; 3]));
+        let c = delta_chain_emission(world, params, px, py, chain_share, &mut sampler, counters);
+        for k in 0..3 {
+            rgb[k] += c[k];
+        }
+        let y = luminance_of_rgb(c);
         if let Some(t) = tally.as_deref_mut() {
-            t.add_sample(y / delta_share);
-            within(y / delta_share);
+            t.chain.add(y / chain_share);
+            within(y / chain_share);
         }
         delta_luminance += y;
     }
@@ -526,9 +568,37 @@ pub fn backward_pixel(
     (rgb, delta_luminance)
 }
 
+/// Smooth-dielectric vertices at which one delta chain follows both lobes (the first it
+/// meets; past them it chooses one lobe by its probability, as camera paths do).
+const DELTA_CHAIN_SPLITS: usize = 6;
+
+/// A branch splits only while the lobes it followed weigh at least this much: past two
+/// Fresnel reflections of a few per cent each, a branch goes on with one chosen lobe, so the
+/// long comb of internal reflections inside a glass ball does not take a chain's rays.
+const DELTA_CHAIN_SPLIT_MIN: f32 = 0.01;
+
+/// One open branch of a delta chain's tree: its ray, throughput, refraction scale, the
+/// product of the lobe probabilities its splits weighed it by, wavelengths and bounce count.
+#[derive(Clone, Copy)]
+struct ChainBranch {
+    ray: (Vec3, Vec3),
+    beta: SampledSpectrum,
+    eta_scale: f32,
+    split_weight: f32,
+    wl: Wavelengths,
+    bounce: u32,
+}
+
 /// Emission a camera ray through pixel (`px`, `py`) meets before its first non-delta vertex,
-/// times `weight`, with the wavelengths it ended with: the part of [`camera_path`] that
-/// [`DELTA_CHAIN_SAMPLES`] estimates again.
+/// times `weight`, in linear Rec.709: the part of [`camera_path`] that [`DELTA_CHAIN_SAMPLES`]
+/// estimates again. At the first [`DELTA_CHAIN_SPLITS`] smooth-dielectric vertices the chain
+/// follows both the reflection and the transmission, each weighted by its Fresnel
+/// probability, instead of choosing one: the emitters a pixel sees through glass are mostly
+/// seen along a low-probability lobe (an LED inside a light guide, reached after two Fresnel
+/// reflections of a few per cent each), which a chosen lobe finds rarely and then at full
+/// weight. Following both is the same expectation, found every time at its own weight.
+/// Russian roulette judges a branch by what it carries relative to its split weight, so the
+/// weak branch of a split is not ended at once for being weak.
 fn delta_chain_emission<S: Sampler>(
     world: &World,
     params: &PhaseParams,
@@ -537,48 +607,127 @@ fn delta_chain_emission<S: Sampler>(
     weight: f32,
     sampler: &mut S,
     counters: &mut Counters,
-) -> (SampledSpectrum, Wavelengths) {
-    let mut wl = params.wavelengths;
-    let (mut o, mut d) = world
+) -> [f32; 3] {
+    let ray = world
         .camera
         .generate_ray(px, py, sampler.get_2d(Role::PixelPosition));
-    let mut beta = SampledSpectrum::splat(weight);
-    let mut l = SampledSpectrum::ZERO;
-    let mut eta_scale = 1.0f32;
-    for chain in 0..params.max_depth {
-        let Some((hit, mat)) = next_hit(world, (o, d), &mut beta, &wl, counters) else {
-            break;
-        };
-        let wo = -d;
-        if mat.is_emissive() {
-            l += beta * mat.emitted(wo, hit.geo.ng, &wl);
+    let root = ChainBranch {
+        ray,
+        beta: SampledSpectrum::splat(weight),
+        eta_scale: 1.0,
+        split_weight: 1.0,
+        wl: params.wavelengths,
+        bounce: 0,
+    };
+    let mut open = [root; DELTA_CHAIN_SPLITS + 1];
+    let (mut n_open, mut splits) = (1usize, 0usize);
+    let mut rgb = [0.0f32; 3];
+    while n_open > 0 {
+        n_open -= 1;
+        let mut b = open[n_open];
+        let mut l = SampledSpectrum::ZERO;
+        while b.bounce < params.max_depth {
+            let Some((hit, mat)) = next_hit(world, b.ray, &mut b.beta, &b.wl, counters) else {
+                break;
+            };
+            let wo = -b.ray.1;
+            if mat.is_emissive() {
+                l += b.beta * mat.emitted(wo, hit.geo.ng, &b.wl);
+            }
+            if mat.is_non_delta() || !params.transport.camera_specular {
+                break;
+            }
+            b.bounce += 1;
+            let lobes = if splits < DELTA_CHAIN_SPLITS && b.split_weight >= DELTA_CHAIN_SPLIT_MIN {
+                fresnel_lobes(mat, &hit, wo, &b.wl, params.transport)
+            } else {
+                None
+            };
+            let bs = if let Some(([reflected, transmitted], wl)) = lobes {
+                splits += 1;
+                let mut other = b;
+                other.wl = wl;
+                b.wl = wl;
+                let carried = (
+                    follow_lobe(&mut other, &reflected, &hit),
+                    follow_lobe(&mut b, &transmitted, &hit),
+                );
+                if carried.0 && chain_survives(&mut other, weight, sampler) {
+                    other.ray = (world.spawn_origin(&hit, reflected.wi), reflected.wi);
+                    open[n_open] = other;
+                    n_open += 1;
+                }
+                if !(carried.1 && chain_survives(&mut b, weight, sampler)) {
+                    break;
+                }
+                transmitted
+            } else {
+                let Some(bs) = camera_bounce(
+                    mat,
+                    &hit,
+                    wo,
+                    &mut b.wl,
+                    (&mut b.beta, &mut b.eta_scale),
+                    (b.bounce, weight * b.split_weight),
+                    sampler,
+                    params.transport,
+                ) else {
+                    break;
+                };
+                bs
+            };
+            b.ray = (world.spawn_origin(&hit, bs.wi), bs.wi);
+            sampler.next_vertex();
         }
-        if mat.is_non_delta() || !params.transport.camera_specular {
-            break;
+        if let Some(c) = super::guarded_rgb(&l, &b.wl, counters) {
+            for k in 0..3 {
+                rgb[k] += c[k];
+            }
         }
-        let bounce = (chain + 1, weight);
-        let Some(bs) = camera_bounce(
-            mat,
-            &hit,
-            wo,
-            &mut wl,
-            (&mut beta, &mut eta_scale),
-            bounce,
-            sampler,
-            params.transport,
-        ) else {
-            break;
-        };
-        o = world.spawn_origin(&hit, bs.wi);
-        d = bs.wi;
-        sampler.next_vertex();
     }
-    (l, wl)
+    rgb
+}
+
+/// Both lobes of the smooth dielectric at `hit` ([`crate::materials::Material::fresnel_split`])
+/// with the wavelengths they leave with (dispersion off: the hero's direction for all).
+#[inline]
+fn fresnel_lobes(
+    mat: &crate::materials::Material,
+    hit: &SurfaceHit,
+    wo: Vec3,
+    wl: &Wavelengths,
+    transport: Transport,
+) -> Option<([crate::materials::BsdfSample; 2], Wavelengths)> {
+    let mut after = *wl;
+    let lobes = mat.fresnel_split(wo, &hit.geo, &mut after, TransportMode::Radiance)?;
+    Some((lobes, if transport.dispersion { after } else { *wl }))
+}
+
+/// Carries branch `b` across lobe `bs` of a split at `hit`, weighted by the lobe's
+/// probability; false where nothing is left.
+#[inline]
+fn follow_lobe(b: &mut ChainBranch, bs: &crate::materials::BsdfSample, hit: &SurfaceHit) -> bool {
+    b.beta *= bs.f * bs.wi.dot(hit.geo.ns).abs();
+    if b.wl.secondary_terminated() {
+        keep_hero_only(&mut b.beta);
+    }
+    b.eta_scale *= bs.eta * bs.eta;
+    b.split_weight *= bs.pdf;
+    b.ray.1 = bs.wi;
+    !b.beta.is_black()
+}
+
+/// Russian roulette for a branch just split, from its 4th bounce, by what it carries
+/// relative to its split weight (as [`camera_bounce`] plays it for a chosen lobe).
+#[inline]
+fn chain_survives<S: Sampler>(b: &mut ChainBranch, weight: f32, sampler: &mut S) -> bool {
+    let carried = b.beta.max_value() * b.eta_scale / (weight * b.split_weight);
+    b.bounce < 4 || russian_roulette(&mut b.beta, carried, sampler)
 }
 
 /// One camera path of [`backward_pixel`], drawing from `sampler`, carrying `share` of the
 /// pixel's weight, and `delta_share` of what it sees along delta bounces alone (emission
-/// before its first non-delta vertex, which the pixel's delta chains estimate too): its
+/// before its first non-delta vertex; 0 where the pixel's delta chains carry it): its
 /// estimate (without the imphoton's later gathers), that delta part of it (at `share`, not
 /// `delta_share`), and its wavelengths.
 #[allow(clippy::too_many_arguments)]
@@ -1121,47 +1270,60 @@ mod tests {
 
     #[test]
     fn delta_chains_follow_how_much_more_the_delta_part_varies_than_the_rest() {
-        // Samples y of the delta part and rests r of whole estimates, as a block's tally.
-        let tally = |ys: &[f32], rests: &[f32]| {
-            let mut t = DeltaTally::default();
+        let moments = |ys: &[f32]| {
+            let mut m = Moments::default();
             for &y in ys {
-                t.add_sample(y);
+                m.add(y);
             }
-            t.rest_sum = rests.iter().sum();
-            t.rest_sum_sq = rests.iter().map(|r| r * r).sum();
-            t.phases = rests.len() as f32;
-            t
+            m
+        };
+        // A block's tally: camera paths' samples of the delta part, chains' samples, rests.
+        let tally = |camera: &[f32], chain: &[f32], rests: &[f32]| DeltaTally {
+            camera: moments(camera),
+            chain: moments(chain),
+            rest: moments(rests),
+            ..Default::default()
         };
         assert_eq!(DeltaTally::default().chains(), DELTA_CHAINS_WARM_UP);
-        // Never varied (no emitter image, or a steady one): no chains.
-        assert_eq!(tally(&[0.0; 50], &[1.0, 2.0, 3.0]).chains(), 0);
-        assert_eq!(tally(&[5.0; 50], &[1.0, 2.0, 3.0]).chains(), 0);
-        // Rest variance 1 (values 1, 2, 3); delta part with σ ≈ 2.5: 1 + K = ⌈σ/√V⌉ = 3.
+        // Never varied in any camera path (no emitter image, or a steady one): no chains.
+        let rest = [1.0, 2.0, 3.0];
+        assert_eq!(tally(&[0.0; 50], &[], &rest).chains(), 0);
+        assert_eq!(tally(&[5.0; 50], &[3.0, 7.0], &rest).chains(), 0);
+        // Rest variance 1 (values 1, 2, 3); chains' samples with σ ≈ 2.5: K = ⌈σ/√V⌉ = 3.
         let ys: Vec<f32> = (0..200)
             .map(|i| if i % 2 == 0 { 0.0 } else { 5.0 })
             .collect();
-        let t = tally(&ys, &[1.0, 2.0, 3.0]);
-        let sigma = sample_variance_f32(t.sum, t.sum_sq, t.samples).sqrt();
-        assert!((sigma - 2.5).abs() < 0.02, "{sigma}");
-        assert_eq!(t.chains(), 2);
+        let t = tally(&ys, &ys, &rest);
+        assert!((t.chain.variance().sqrt() - 2.5).abs() < 0.02);
+        assert_eq!(t.chains(), 3);
+        // No chain has run yet: the camera paths' spread stands in for a chain's.
+        assert_eq!(tally(&ys, &[], &rest).chains(), 3);
         // A rare bright image (1 sample in 100 at 1000) against a quiet rest: the cap.
         let rare: Vec<f32> = (0..400)
             .map(|i| if i % 100 == 7 { 1000.0 } else { 0.0 })
             .collect();
-        assert_eq!(tally(&rare, &[1.0, 1.1, 0.9]).chains(), DELTA_CHAIN_SAMPLES);
+        assert_eq!(
+            tally(&rare, &rare, &[1.0, 1.1, 0.9]).chains(),
+            DELTA_CHAIN_SAMPLES
+        );
         // A noisy rest asks for fewer.
-        assert!(tally(&rare, &[0.0, 300.0, 0.0, 300.0]).chains() < DELTA_CHAIN_SAMPLES);
-        // Pixels that differ from each other but not within themselves (an emitter image's
-        // edge across the block): the spread within pixels decides, and keeps one chain.
-        let mut edge = tally(&ys, &[1.0, 2.0, 3.0]);
-        edge.within_sq = 0.01 * 100.0;
-        edge.within_dof = 100.0;
-        assert_eq!(edge.chains(), 1);
-        edge.within_dof = WITHIN_MIN_DOF / 2.0;
-        assert_eq!(edge.chains(), 2, "too little spread within pixels yet");
+        let noisy = [0.0, 300.0, 0.0, 300.0];
+        assert!(tally(&rare, &rare, &noisy).chains() < DELTA_CHAIN_SAMPLES);
+        // Chains that hardly vary within their pixels (they follow both lobes) are not worth
+        // their rays against the rest's noise unless the camera paths' one-lobe samples vary
+        // more than the rest does: then one chain carries the part instead.
+        let mut steady = tally(&ys, &ys, &rest);
+        steady.within_sq = 0.01 * 100.0;
+        steady.within_dof = 100.0;
+        assert_eq!(steady.chains(), 1);
+        steady.camera = moments(&[0.0, 0.5, 1.0, 0.5]);
+        assert_eq!(steady.chains(), 0);
+        steady.camera = moments(&ys);
+        steady.within_dof = WITHIN_MIN_DOF / 2.0;
+        assert_eq!(steady.chains(), 3, "too little spread within pixels yet");
         // A merged tally is the tally of all samples.
-        let (mut a, b) = (tally(&ys[..100], &[1.0]), tally(&ys[100..], &[2.0, 3.0]));
-        a.merge(&b);
-        assert_eq!(a, tally(&ys, &[1.0, 2.0, 3.0]));
+        let mut a = tally(&ys[..100], &ys[..50], &rest[..1]);
+        a.merge(&tally(&ys[100..], &ys[50..], &rest[1..]));
+        assert_eq!(a, tally(&ys, &ys, &rest));
     }
 }

@@ -449,6 +449,27 @@ impl Material {
         }
     }
 
+    /// Both lobes of a smooth dielectric, reflection then transmission, each with its
+    /// probability as `pdf` (so `f·|cos|` is the lobe's share of the throughput), for a path
+    /// that follows both instead of choosing one. `None` for every other material, and where
+    /// one lobe takes everything (total internal reflection) or a lobe leaves the surface on
+    /// the wrong side.
+    pub fn fresnel_split(
+        &self,
+        wo: Vec3,
+        g: &ShadingGeometry,
+        wl: &mut Wavelengths,
+        mode: TransportMode,
+    ) -> Option<[BsdfSample; 2]> {
+        let Bsdf::Dielectric(b) = &self.bsdf else {
+            return None;
+        };
+        // The lobe is chosen by `uc < F`: 0 picks reflection wherever F > 0, 1 transmission.
+        let reflected = b.sample(wo, g, wl, 0.0, mode)?;
+        let transmitted = b.sample(wo, g, wl, 1.0, mode)?;
+        (reflected.lobe != transmitted.lobe).then_some([reflected, transmitted])
+    }
+
     /// Which of [`Self::sample`]'s numbers the BSDF reads: the lobe choice `uc`, the direction
     /// `u`. Samplers need not spend draws on the others.
     #[inline]

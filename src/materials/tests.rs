@@ -20,6 +20,15 @@ fn flat() -> ShadingGeometry {
     ShadingGeometry::new(Vec3::Z, Vec3::Z)
 }
 
+/// Clear glass of index 1.5 in air.
+fn glass() -> Material {
+    material(SurfaceDesc::Dielectric {
+        ior: IorDesc::Constant(1.5),
+        ior_outside: 1.0,
+        absorption: None,
+    })
+}
+
 fn wl() -> Wavelengths {
     Wavelengths::fixed([450.0, 520.0, 600.0, 680.0])
 }
@@ -68,11 +77,7 @@ fn lambertian_is_two_sided_but_never_transmits() {
 
 #[test]
 fn dielectric_reflection_plus_transmission_conserves_energy() {
-    let m = material(SurfaceDesc::Dielectric {
-        ior: IorDesc::Constant(1.5),
-        ior_outside: 1.0,
-        absorption: None,
-    });
+    let m = glass();
     let g = flat();
     for &cos in &[1.0f32, 0.7, 0.3, 0.05] {
         let wo = Vec3::new((1.0 - cos * cos).sqrt(), 0.0, cos);
@@ -122,12 +127,41 @@ fn dielectric_reflection_plus_transmission_conserves_energy() {
 }
 
 #[test]
-fn dielectric_totally_reflects_beyond_the_critical_angle() {
-    let m = material(SurfaceDesc::Dielectric {
-        ior: IorDesc::Constant(1.5),
-        ior_outside: 1.0,
-        absorption: None,
+fn fresnel_split_weighs_both_lobes_by_their_probabilities_and_never_splits_total_reflection() {
+    let m = glass();
+    let g = flat();
+    for &cos in &[1.0f32, 0.7, 0.3, 0.05] {
+        let wo = Vec3::new((1.0 - cos * cos).sqrt(), 0.0, cos);
+        let fr = fresnel_dielectric(cos, 1.5);
+        let [r, t] = m
+            .fresnel_split(wo, &g, &mut wl(), TransportMode::Radiance)
+            .expect("both lobes outside the critical angle");
+        assert!(r.lobe.contains(LobeFlags::REFLECTION) && t.lobe.contains(LobeFlags::TRANSMISSION));
+        assert!((r.pdf - fr).abs() < 1e-6 && (r.pdf + t.pdf - 1.0).abs() < 1e-6);
+        // f·|cos| is each lobe's share of the throughput: F, and (1 − F)/η² for radiance.
+        let share = |s: &BsdfSample| s.f[0] * s.wi.dot(g.ns).abs();
+        assert!((share(&r) - fr).abs() < 1e-5, "{} {fr}", share(&r));
+        assert!((share(&t) - (1.0 - fr) / 2.25).abs() < 1e-5);
+    }
+    let theta = 50f32.to_radians();
+    let inside = Vec3::new(theta.sin(), 0.0, -theta.cos());
+    assert!(
+        m.fresnel_split(inside, &g, &mut wl(), TransportMode::Radiance)
+            .is_none()
+    );
+    let mirror = material(SurfaceDesc::Mirror {
+        reflectance: Spectrum::Constant(1.0),
     });
+    assert!(
+        mirror
+            .fresnel_split(Vec3::Z, &g, &mut wl(), TransportMode::Radiance)
+            .is_none()
+    );
+}
+
+#[test]
+fn dielectric_totally_reflects_beyond_the_critical_angle() {
+    let m = glass();
     let g = flat();
     // Inside the glass (below the outward normal), 50° from the normal; critical angle 41.8°.
     let theta = 50f32.to_radians();

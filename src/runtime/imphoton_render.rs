@@ -38,8 +38,9 @@ use super::batches::{Batch, TileGathering, plan_batches};
 use crate::film::Film;
 use crate::imphoton::{Imphoton, ImphotonMap, SECONDARY_TERMINATED};
 use crate::integrator::{
-    DeltaTally, Estimator, PhaseParams, RadiusSchedule, Transport, backward_pixel, forward_path,
-    gather_contribution, gather_normalisation, gathered_estimate, radius_bias_per_delta,
+    DeltaTally, Estimator, Moments, PhaseParams, RadiusSchedule, Transport, backward_pixel,
+    forward_path, gather_contribution, gather_normalisation, gathered_estimate,
+    radius_bias_per_delta,
 };
 use crate::lights::EmissionSelection;
 use crate::sampling::SamplerKind;
@@ -266,20 +267,20 @@ struct Shared<'a> {
     /// backward strip, which one thread renders in a phase, and one tile, which one thread
     /// resolves; phases and passes are ordered by barriers: plain loads and stores.
     delta_view: Vec<AtomicU8>,
-    delta_tallies: Vec<[AtomicF32; 8]>,
+    delta_tallies: Vec<[AtomicF32; TALLY_FIELDS]>,
 }
 
 const DELTA_VIEW_UNKNOWN: u8 = u8::MAX;
 /// Where a block's [`DeltaTally`] fields lie: the backward pass writes the delta part's
-/// samples and spread within pixels, the resolve pass the rest of the estimates.
-const TALLY_SUM: usize = 0;
-const TALLY_SUM_SQ: usize = 1;
-const TALLY_SAMPLES: usize = 2;
-const TALLY_REST_SUM: usize = 3;
-const TALLY_REST_SUM_SQ: usize = 4;
-const TALLY_PHASES: usize = 5;
-const TALLY_WITHIN_SQ: usize = 6;
-const TALLY_WITHIN_DOF: usize = 7;
+/// samples (camera paths' at `TALLY_CAMERA`, chains' at `TALLY_CHAIN`: sum, sum of squares,
+/// count) and the chains' spread within pixels, the resolve pass the rest of the estimates
+/// (`TALLY_REST`).
+const TALLY_CAMERA: usize = 0;
+const TALLY_CHAIN: usize = 3;
+const TALLY_REST: usize = 6;
+const TALLY_WITHIN_SQ: usize = 9;
+const TALLY_WITHIN_DOF: usize = 10;
+const TALLY_FIELDS: usize = 11;
 /// Edge in pixels of the blocks whose delta tallies decide their delta chains: a backward
 /// strip's height, so a strip holds whole blocks.
 const DELTA_BLOCK: u32 = STRIP_ROWS;
@@ -314,13 +315,15 @@ impl Shared<'_> {
         let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) else {
             return DeltaTally::default();
         };
+        let moments = |at: usize| Moments {
+            sum: t[at].load(),
+            sum_sq: t[at + 1].load(),
+            n: t[at + 2].load(),
+        };
         DeltaTally {
-            sum: t[TALLY_SUM].load(),
-            sum_sq: t[TALLY_SUM_SQ].load(),
-            samples: t[TALLY_SAMPLES].load(),
-            rest_sum: t[TALLY_REST_SUM].load(),
-            rest_sum_sq: t[TALLY_REST_SUM_SQ].load(),
-            phases: t[TALLY_PHASES].load(),
+            camera: moments(TALLY_CAMERA),
+            chain: moments(TALLY_CHAIN),
+            rest: moments(TALLY_REST),
             within_sq: t[TALLY_WITHIN_SQ].load(),
             within_dof: t[TALLY_WITHIN_DOF].load(),
         }
@@ -333,9 +336,11 @@ impl Shared<'_> {
         let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) else {
             return;
         };
-        t[TALLY_SUM].store(tally.sum);
-        t[TALLY_SUM_SQ].store(tally.sum_sq);
-        t[TALLY_SAMPLES].store(tally.samples);
+        for (at, m) in [(TALLY_CAMERA, &tally.camera), (TALLY_CHAIN, &tally.chain)] {
+            t[at].store(m.sum);
+            t[at + 1].store(m.sum_sq);
+            t[at + 2].store(m.n);
+        }
         t[TALLY_WITHIN_SQ].store(tally.within_sq);
         t[TALLY_WITHIN_DOF].store(tally.within_dof);
     }
@@ -355,9 +360,9 @@ impl Shared<'_> {
             return;
         }
         if let Some(t) = self.delta_tallies.get(self.delta_block(px, py)) {
-            t[TALLY_REST_SUM].add(y);
-            t[TALLY_REST_SUM_SQ].add(y * y);
-            t[TALLY_PHASES].add(1.0);
+            t[TALLY_REST].add(y);
+            t[TALLY_REST + 1].add(y * y);
+            t[TALLY_REST + 2].add(1.0);
         }
     }
 }
@@ -867,7 +872,7 @@ impl PhaseRun<'_> {
             }
             if !shared.delta_tallies.is_empty() {
                 for b in 0..blocks {
-                    if now[b].samples > 0.0 {
+                    if now[b].camera.n > 0.0 {
                         past[b].merge(&now[b]);
                         shared.store_delta_samples(rect.x0 + b as u32 * DELTA_BLOCK, y0, &past[b]);
                     }
