@@ -597,9 +597,9 @@ struct ChainBranch {
 /// seen along a low-probability lobe (an LED inside a light guide, reached after two Fresnel
 /// reflections of a few per cent each), which a chosen lobe finds rarely and then at full
 /// weight. Following both is the same expectation, found every time at its own weight.
-/// Russian roulette judges a branch by what it carries relative to its split weight, so the
-/// weak branch of a split is not ended at once for being weak.
-fn delta_chain_emission<S: Sampler>(
+/// Russian roulette (at the bounces that choose a lobe) judges a branch by what it carries
+/// relative to its split weight, so the weak branch of a split is not ended for being weak.
+pub(crate) fn delta_chain_emission<S: Sampler>(
     world: &World,
     params: &PhaseParams,
     px: u32,
@@ -648,16 +648,14 @@ fn delta_chain_emission<S: Sampler>(
                 let mut other = b;
                 other.wl = wl;
                 b.wl = wl;
-                let carried = (
-                    follow_lobe(&mut other, &reflected, &hit),
-                    follow_lobe(&mut b, &transmitted, &hit),
-                );
-                if carried.0 && chain_survives(&mut other, weight, sampler) {
+                // No roulette at a split: the two branches would draw the same number, and
+                // what each carries relative to its split weight has hardly changed.
+                if follow_lobe(&mut other, &reflected, &hit) {
                     other.ray = (world.spawn_origin(&hit, reflected.wi), reflected.wi);
                     open[n_open] = other;
                     n_open += 1;
                 }
-                if !(carried.1 && chain_survives(&mut b, weight, sampler)) {
+                if !follow_lobe(&mut b, &transmitted, &hit) {
                     break;
                 }
                 transmitted
@@ -715,14 +713,6 @@ fn follow_lobe(b: &mut ChainBranch, bs: &crate::materials::BsdfSample, hit: &Sur
     b.split_weight *= bs.pdf;
     b.ray.1 = bs.wi;
     !b.beta.is_black()
-}
-
-/// Russian roulette for a branch just split, from its 4th bounce, by what it carries
-/// relative to its split weight (as [`camera_bounce`] plays it for a chosen lobe).
-#[inline]
-fn chain_survives<S: Sampler>(b: &mut ChainBranch, weight: f32, sampler: &mut S) -> bool {
-    let carried = b.beta.max_value() * b.eta_scale / (weight * b.split_weight);
-    b.bounce < 4 || russian_roulette(&mut b.beta, carried, sampler)
 }
 
 /// One camera path of [`backward_pixel`], drawing from `sampler`, carrying `share` of the

@@ -2,7 +2,7 @@
 //! dimension slot serves two roles or two draws of one path.
 
 use super::path::trace_radiance;
-use super::phase::{Estimator, PhaseParams, camera_path, forward_path_with};
+use super::phase::{Estimator, PhaseParams, camera_path, delta_chain_emission, forward_path_with};
 use super::{PathSettings, Transport};
 use crate::lights::EmissionSelection;
 use crate::sampling::{Draw, PathSampler, RecordingSampler, Role, SamplerKind};
@@ -115,6 +115,10 @@ fn no_dimension_is_reused_by_two_roles_along_any_path() {
                 let mut s = sampler(i);
                 let _ = forward_path_with(&world, &params, &mut s, &mut counters, |_, _| {});
                 check(&s.draws, &mut owners, &format!("{name}: light path"));
+                // A delta chain's branches share one sampler (splits draw nothing).
+                let mut s = sampler(i);
+                let _ = delta_chain_emission(&world, &params, px, py, 1.0, &mut s, &mut counters);
+                check(&s.draws, &mut owners, &format!("{name}: delta chain"));
             }
         }
     }
