@@ -496,16 +496,8 @@ pub fn backward_pixel(
     let pixel = py * world.camera.width + px;
     let mut rgb = [0.0f32; 3];
     let mut delta_luminance = 0.0f32;
-    // This pixel's samples of the delta part, for the spread within it (Welford).
-    let (mut n, mut mean, mut m2) = (0.0f32, 0.0f32, 0.0f32);
-    let mut within = |y: f32| {
-        if y.is_finite() {
-            n += 1.0;
-            let d = y - mean;
-            mean += d / n;
-            m2 += d * (y - mean);
-        }
-    };
+    // This pixel's chain samples of the delta part, for the chains' spread within it.
+    let mut pixel_chains = Moments::default();
     let share = 1.0 / params.camera_paths as f32;
     // Where the pixel traces chains they carry its delta part alone: a chain follows both
     // lobes of its first glass vertices, a camera path one, so the camera path's sample of
@@ -515,13 +507,6 @@ pub fn backward_pixel(
         (0.0, 1.0 / delta_chains as f32)
     } else {
         (share, 0.0)
-    };
-    let mut add = |l: &SampledSpectrum, wl: &Wavelengths, counters: &mut Counters| {
-        let c = super::guarded_rgb(l, wl, counters)?;
-        for k in 0..3 {
-            rgb[k] += c[k];
-        }
-        Some(c)
     };
     for s in 0..params.camera_paths {
         let mut sampler = params.camera_sampler(pixel, s);
@@ -536,7 +521,9 @@ pub fn backward_pixel(
             out,
             counters,
         );
-        add(&l, &wl, counters);
+        if let Some(c) = super::guarded_rgb(&l, &wl, counters) {
+            add_rgb(&mut rgb, c);
+        }
         if let Some(t) = tally.as_deref_mut() {
             let c = super::guarded_rgb(&delta_part, &wl, counters).unwrap_or([0.0; 3]);
             let y = luminance_of_rgb(c);
@@ -549,23 +536,26 @@ pub fn backward_pixel(
     for chain in 0..delta_chains {
         let mut sampler = params.delta_chain_sampler(pixel, chain, delta_chains);
         let c = delta_chain_emission(world, params, px, py, chain_share, &mut sampler, counters);
-        for k in 0..3 {
-            rgb[k] += c[k];
-        }
+        add_rgb(&mut rgb, c);
         let y = luminance_of_rgb(c);
-        if let Some(t) = tally.as_deref_mut() {
-            t.chain.add(y / chain_share);
-            within(y / chain_share);
-        }
+        pixel_chains.add(y / chain_share);
         delta_luminance += y;
     }
-    if let Some(t) = tally
-        && n >= 2.0
-    {
-        t.within_sq += m2;
-        t.within_dof += n - 1.0;
+    if let Some(t) = tally {
+        t.chain.merge(&pixel_chains);
+        if pixel_chains.n >= 2.0 {
+            t.within_sq += pixel_chains.variance() * (pixel_chains.n - 1.0);
+            t.within_dof += pixel_chains.n - 1.0;
+        }
     }
     (rgb, delta_luminance)
+}
+
+#[inline]
+fn add_rgb(sum: &mut [f32; 3], c: [f32; 3]) {
+    for k in 0..3 {
+        sum[k] += c[k];
+    }
 }
 
 /// Smooth-dielectric vertices at which one delta chain follows both lobes (the first it
@@ -645,9 +635,8 @@ pub(crate) fn delta_chain_emission<S: Sampler>(
             };
             let bs = if let Some(([reflected, transmitted], wl)) = lobes {
                 splits += 1;
-                let mut other = b;
-                other.wl = wl;
                 b.wl = wl;
+                let mut other = b;
                 // No roulette at a split: the two branches would draw the same number, and
                 // what each carries relative to its split weight has hardly changed.
                 if follow_lobe(&mut other, &reflected, &hit) {
@@ -678,9 +667,7 @@ pub(crate) fn delta_chain_emission<S: Sampler>(
             sampler.next_vertex();
         }
         if let Some(c) = super::guarded_rgb(&l, &b.wl, counters) {
-            for k in 0..3 {
-                rgb[k] += c[k];
-            }
+            add_rgb(&mut rgb, c);
         }
     }
     rgb
@@ -711,7 +698,6 @@ fn follow_lobe(b: &mut ChainBranch, bs: &crate::materials::BsdfSample, hit: &Sur
     }
     b.eta_scale *= bs.eta * bs.eta;
     b.split_weight *= bs.pdf;
-    b.ray.1 = bs.wi;
     !b.beta.is_black()
 }
 
