@@ -25,7 +25,10 @@
 //! group gathers into every map of the same phase that is published when its chunk of paths
 //! starts; each map counts the light paths that queried it and normalises by that count. A
 //! group closes its map when its forward pass ends: it marks the map closing and waits until
-//! no querier holds it, so no contribution is lost or counted twice.
+//! no querier holds it, so no contribution is lost or counted twice. What a merge adds goes to
+//! the merging thread's own lane of sums ([`GatherLanes`], issue 17's per-group accumulation,
+//! taken one step further: per thread), which the map's owner sums when it resolves; no two
+//! threads write one cache line of sums, and a merge adds without a locked instruction.
 //!
 //! Single-level baseline: one group of all threads over the whole image, tiles in order, one
 //! map, barriers across every thread — the scheme the paper compares against, with the same
@@ -147,9 +150,9 @@ struct MapSlot {
     /// Light paths that were tested against this map in the current batch.
     tested: AtomicU64,
     /// Per pixel of the batch (indexed by tile slot × 1024 + row × 32 + column): the direct
-    /// estimate (RGB), and the gathered sums (RGB, then the luminance gathered within r/√2).
+    /// estimate (RGB) and the camera paths' delta part (luminance). Its gathered sums are in
+    /// the [`GatherLanes`].
     direct: Vec<[AtomicF32; 4]>,
-    gathered: Vec<[AtomicF32; 4]>,
     /// Imphotons left by each tile slot's camera paths in the current batch.
     slot_imphotons: Vec<AtomicU32>,
 }
@@ -167,7 +170,6 @@ impl MapSlot {
             holders: AtomicU32::new(0),
             tested: AtomicU64::new(0),
             direct: (0..batch_pixels).map(|_| Default::default()).collect(),
-            gathered: (0..batch_pixels).map(|_| Default::default()).collect(),
             slot_imphotons: (0..batch_pixels.div_ceil(TILE_PIXELS))
                 .map(|_| AtomicU32::new(0))
                 .collect(),
@@ -177,7 +179,6 @@ impl MapSlot {
     fn memory_bytes(&self) -> usize {
         (self.map.capacity() as f64 * self.map.bytes_per_imphoton()) as usize
             + self.direct.len() * size_of::<[AtomicF32; 4]>()
-            + self.gathered.len() * size_of::<[AtomicF32; 4]>()
             + self.slot_imphotons.len() * size_of::<AtomicU32>()
     }
 }
@@ -223,6 +224,90 @@ impl MapSlot {
     }
 }
 
+/// The gathered sums of every map's batch pixels (RGB, then the luminance gathered within
+/// r/√2), in lanes: one per render thread where memory allows ([`GATHER_LANES_BUDGET`]), so
+/// that a merge adds with a plain load and store; else one lane that every thread adds to by
+/// compare-and-swap. A lock-prefixed add per channel and merge cost 10–20 % of a Cornell-box
+/// phase on one thread (Intel Xeon), and between cores it bounces the pixel's cache line as
+/// well. Lane `l` holds map `m`'s pixel `p` at `m · batch_pixels + p`; the map's owner
+/// sums the lanes when it resolves, after the map closed (every querier released it), and
+/// zeroes them before the map is published again.
+struct GatherLanes {
+    lanes: Vec<Vec<[AtomicF32; 4]>>,
+    /// Whether each thread has its own lane.
+    exclusive: bool,
+    batch_pixels: usize,
+}
+
+/// Most bytes the per-thread gather lanes may take; beyond it, one shared lane.
+const GATHER_LANES_BUDGET: usize = 256 << 20;
+
+impl GatherLanes {
+    /// Lanes for `threads` threads gathering into `maps` maps of `batch_pixels` pixels, one
+    /// per thread if they take at most `budget` bytes.
+    fn new(threads: usize, maps: usize, batch_pixels: usize, budget: usize) -> Self {
+        let per_lane = maps * batch_pixels;
+        let lanes = if threads * per_lane * size_of::<[AtomicF32; 4]>() <= budget {
+            threads
+        } else {
+            1
+        };
+        Self {
+            lanes: (0..lanes)
+                .map(|_| (0..per_lane).map(|_| Default::default()).collect())
+                .collect(),
+            exclusive: lanes == threads,
+            batch_pixels,
+        }
+    }
+
+    /// Thread `thread`'s lane.
+    fn lane(&self, thread: usize) -> &[[AtomicF32; 4]] {
+        &self.lanes[thread % self.lanes.len()]
+    }
+
+    /// Adds `sums` to `lane` at map `map`'s pixel `pixel`.
+    #[inline]
+    fn add(&self, lane: &[[AtomicF32; 4]], map: usize, pixel: u32, sums: [f32; 4]) {
+        let Some(acc) = lane.get(map * self.batch_pixels + pixel as usize) else {
+            return;
+        };
+        if self.exclusive {
+            for (a, v) in acc.iter().zip(sums) {
+                if v != 0.0 {
+                    a.store(a.load() + v);
+                }
+            }
+        } else {
+            for (a, v) in acc.iter().zip(sums) {
+                if v != 0.0 {
+                    a.add(v);
+                }
+            }
+        }
+    }
+
+    /// Map `map`'s pixel `pixel`, summed over the lanes, which are left at zero.
+    #[inline]
+    fn take(&self, map: usize, pixel: u32) -> [f32; 4] {
+        let index = map * self.batch_pixels + pixel as usize;
+        let mut sums = [0.0f32; 4];
+        for lane in &self.lanes {
+            if let Some(acc) = lane.get(index) {
+                for (s, a) in sums.iter_mut().zip(acc) {
+                    *s += a.load();
+                    a.store(0.0);
+                }
+            }
+        }
+        sums
+    }
+
+    fn memory_bytes(&self) -> usize {
+        self.lanes.iter().map(|l| l.len()).sum::<usize>() * size_of::<[AtomicF32; 4]>()
+    }
+}
+
 /// Per-group shared state.
 struct Group {
     slot: MapSlot,
@@ -246,6 +331,7 @@ struct Shared<'a> {
     film: &'a Film,
     job: &'a ImphotonJob,
     groups: Vec<Group>,
+    gather_lanes: GatherLanes,
     meeting: PhaseBarrier,
     stop_decided: AtomicBool,
     interval: AtomicU64,
@@ -367,9 +453,6 @@ impl Shared<'_> {
     }
 }
 
-/// Index of the inner-radius luminance in a pixel's gathered sums.
-const INNER: usize = 3;
-
 /// Backward-pass work unit: 8 rows of a tile.
 const STRIP_ROWS: u32 = 8;
 /// Light paths per forward-pass chunk (a chunk holds its maps for its whole duration).
@@ -466,6 +549,7 @@ pub fn render_imphoton(
                 phases_done: AtomicU64::new(0),
             })
             .collect(),
+        gather_lanes: GatherLanes::new(groups * tpg, groups, batch_pixels, GATHER_LANES_BUDGET),
         meeting: PhaseBarrier::new(groups * tpg),
         stop_decided: AtomicBool::new(false),
         interval: AtomicU64::new(0),
@@ -511,7 +595,12 @@ pub fn render_imphoton(
             radius: job.radius.radius(phase.max(1)),
             map_len: shared.groups.iter().map(|g| g.slot.map.len()).sum(),
             map_bytes_per_imphoton: shared.groups[0].slot.map.bytes_per_imphoton(),
-            map_bytes: shared.groups.iter().map(|g| g.slot.memory_bytes()).sum(),
+            map_bytes: shared
+                .groups
+                .iter()
+                .map(|g| g.slot.memory_bytes())
+                .sum::<usize>()
+                + shared.gather_lanes.memory_bytes(),
             pinned: cpus,
             emission: {
                 let selection = shared.emission.lock().unwrap_or_else(|e| e.into_inner());
@@ -691,6 +780,7 @@ fn run_phase(
         let run = PhaseRun {
             shared,
             group,
+            g,
             t,
             tpg,
             phase,
@@ -777,6 +867,8 @@ const EMISSION_FLOOR: f64 = 0.1;
 struct PhaseRun<'a> {
     shared: &'a Shared<'a>,
     group: &'a Group,
+    /// The group's index, and the thread's within it.
+    g: usize,
     t: usize,
     tpg: usize,
     phase: u64,
@@ -934,7 +1026,9 @@ impl PhaseRun<'_> {
         // Tallies are kept normalised per unit disc area, so phases of any radius compare.
         let tally_scale = 1.0 / (std::f32::consts::PI * params.radius * params.radius);
         let pass_start = Instant::now();
-        let mut held: Vec<&MapSlot> = Vec::with_capacity(shared.groups.len());
+        let mut held: Vec<(usize, &MapSlot)> = Vec::with_capacity(shared.groups.len());
+        let lanes = &shared.gather_lanes;
+        let lane = lanes.lane(self.g * self.tpg + self.t);
         let stream = self.stream;
         loop {
             if self.must_stop() {
@@ -948,10 +1042,10 @@ impl PhaseRun<'_> {
             }
             let count = PATH_CHUNK.min(self.light_paths - first);
             held.clear();
-            for other in &shared.groups {
+            for (m, other) in shared.groups.iter().enumerate() {
                 if other.slot.try_acquire(self.phase) {
                     other.slot.tested.fetch_add(count, Ordering::Relaxed);
-                    held.push(&other.slot);
+                    held.push((m, &other.slot));
                 }
             }
             for index in first..first + count {
@@ -959,20 +1053,18 @@ impl PhaseRun<'_> {
                 let emitter_group =
                     forward_path(world, params, stream, index, counters, |point, counters| {
                         let mut any = false;
-                        for slot in &held {
+                        for &(m, slot) in &held {
                             let n = slot
                                 .map
                                 .gather(point.position, point.normal, point.wi, |v| {
                                     let rgb = gather_contribution(world, params, point, &v);
-                                    let acc = &slot.gathered
-                                        [(v.pixel_and_flags & !SECONDARY_TERMINATED) as usize];
-                                    for (a, c) in acc.iter().zip(rgb) {
-                                        a.add(c);
-                                    }
                                     let y = luminance_of_rgb(rgb);
-                                    if v.inner > 0.0 {
-                                        acc[INNER].add(v.inner * y);
-                                    }
+                                    lanes.add(
+                                        lane,
+                                        m,
+                                        v.pixel_and_flags & !SECONDARY_TERMINATED,
+                                        [rgb[0], rgb[1], rgb[2], v.inner * y],
+                                    );
                                     carried += y;
                                 });
                             counters.gather_hits += n as u64;
@@ -989,7 +1081,7 @@ impl PhaseRun<'_> {
                 }
             }
             emission.paths += count;
-            for slot in &held {
+            for (_, slot) in &held {
                 slot.release();
             }
         }
@@ -1039,9 +1131,9 @@ impl PhaseRun<'_> {
             if scale.is_nan() {
                 counters.phases_dropped += 1;
                 for (x, y) in rect.pixels() {
-                    for a in &slot.gathered[batch_index(i, x, y, rect.x0, rect.y0) as usize] {
-                        a.store(0.0);
-                    }
+                    shared
+                        .gather_lanes
+                        .take(self.g, batch_index(i, x, y, rect.x0, rect.y0));
                 }
                 continue;
             }
@@ -1052,13 +1144,10 @@ impl PhaseRun<'_> {
             film.write_tile(self.tiles[i] as usize, |w| {
                 for (x, y) in w.rect().pixels() {
                     let p = batch_index(i, x, y, rect.x0, rect.y0) as usize;
-                    let (d, acc) = (&slot.direct[p], &slot.gathered[p]);
-                    let sums = [0, 1, 2, 3].map(|c| acc[c].load());
+                    let d = &slot.direct[p];
+                    let sums = shared.gather_lanes.take(self.g, p as u32);
                     let (gathered, radius_bias) = gathered_estimate(sums, scale, bias_per_delta);
                     let rgb = [0, 1, 2].map(|c| d[c].load() + gathered[c]);
-                    for a in acc {
-                        a.store(0.0);
-                    }
                     if rgb.iter().all(|v| v.is_finite()) && radius_bias.is_finite() {
                         w.add(x, y, rgb, radius_bias);
                         shared.add_delta_rest(x, y, luminance_of_rgb(rgb) - d[3].load());
@@ -1077,6 +1166,27 @@ impl PhaseRun<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gather_lanes_sum_what_every_thread_added_and_are_left_empty() {
+        // 3 threads, 2 maps of 5 pixels: 30 lane entries of 16 bytes.
+        for (budget, exclusive) in [(30 * 16, true), (30 * 16 - 1, false)] {
+            let lanes = GatherLanes::new(3, 2, 5, budget);
+            assert_eq!(lanes.exclusive, exclusive, "budget {budget}");
+            for thread in 0..3 {
+                let lane = lanes.lane(thread);
+                lanes.add(lane, 1, 4, [1.0, 2.0, 0.0, thread as f32]);
+                lanes.add(lane, 0, 2, [0.5; 4]);
+            }
+            assert_eq!(lanes.take(1, 4), [3.0, 6.0, 0.0, 3.0]);
+            assert_eq!(lanes.take(0, 2), [1.5; 4]);
+            assert_eq!(lanes.take(1, 4), [0.0; 4], "taken sums leave zeros");
+            assert_eq!(lanes.take(0, 3), [0.0; 4], "other pixels untouched");
+            // A pixel beyond the batch is ignored, not a panic.
+            lanes.add(lanes.lane(0), 1, 5, [1.0; 4]);
+            assert_eq!(lanes.take(1, 5), [0.0; 4]);
+        }
+    }
 
     #[test]
     fn masks_cover_every_tile_exactly_once_between_meetings() {
