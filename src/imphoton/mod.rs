@@ -404,116 +404,123 @@ impl ImphotonMap {
         let inv = 1.0 / cell;
         let lo = ((y - Vec3::splat(r)) * inv).floor();
         let hi = ((y + Vec3::splat(r)) * inv).floor();
-        let mut seen = [u32::MAX; 8];
-        let mut n_seen = 0;
-        let mut found = 0;
+        // The cells the query's cube overlaps: two per axis (a cell is 2r), three where
+        // rounding puts an end on a boundary. Two cells may share a bucket; visiting it twice
+        // would count twice.
+        let mut buckets = [u32::MAX; 27];
+        let mut n_buckets = 0;
         for cz in lo.z as i32..=hi.z as i32 {
             for cy in lo.y as i32..=hi.y as i32 {
                 for cx in lo.x as i32..=hi.x as i32 {
                     let b = self.bucket(cx, cy, cz);
-                    // Two cells may share a bucket; visiting it twice would count twice.
-                    if seen[..n_seen].contains(&b) {
-                        continue;
-                    }
-                    if n_seen < seen.len() {
-                        seen[n_seen] = b;
-                        n_seen += 1;
-                    }
-                    let (start, end) = self.bucket_range(b);
-                    for (k, scan) in self.positions[start..end].iter().enumerate() {
-                        let pos = &scan.0;
-                        let p = Vec3::new(
-                            f32::from_bits(pos[0].load(Relaxed)),
-                            f32::from_bits(pos[1].load(Relaxed)),
-                            f32::from_bits(pos[2].load(Relaxed)),
-                        );
-                        let d2 = (p - y).length_squared();
-                        if d2 >= r2 {
-                            continue;
-                        }
-                        let n = oct_decode(pos[3].load(Relaxed));
-                        if n.dot(normal) < NORMAL_COMPATIBILITY || wi.dot(n) <= 0.0 {
-                            continue;
-                        }
-                        let rec = &self.payload[start + k].0;
-                        let shading_normal = oct_decode(rec[0].load(Relaxed));
-                        if wi.dot(shading_normal) <= 0.0 {
-                            continue;
-                        }
-                        let word = rec[1].load(Relaxed);
-                        let offset = y - p;
-                        // Decoded only where it cuts: most imphotons are far from edges.
-                        let first_distance = f32::from_bits(rec[7].load(Relaxed));
-                        let first = || ClipLine {
-                            outward: oct_decode(rec[6].load(Relaxed)),
-                            distance: first_distance,
-                        };
-                        let (area, inner) = if word & CLIPPED_TWICE == 0 {
-                            let clipped = first_distance < r;
-                            if clipped && !first().keeps(offset) {
-                                continue;
-                            }
-                            let area = if clipped {
-                                clipped_disc_area(r, first_distance)
-                            } else {
-                                std::f32::consts::PI * r2
-                            };
-                            let inner = if 2.0 * d2 >= r2 {
-                                0.0
-                            } else if clipped {
-                                area / (2.0
-                                    * clipped_disc_area(
-                                        r * std::f32::consts::FRAC_1_SQRT_2,
-                                        first_distance,
-                                    ))
-                            } else {
-                                1.0
-                            };
-                            (area, inner)
-                        } else {
-                            let side = &self.clips[start + k].0;
-                            let lengths = side[1].load(Relaxed);
-                            let step = r / CLIP_LATTICE;
-                            let radius = (lengths >> 16) as f32 * step;
-                            let second = ClipLine {
-                                outward: oct_decode(side[0].load(Relaxed)),
-                                distance: (lengths & 0xFFFF) as f32 * step,
-                            };
-                            if d2 >= radius * radius
-                                || !first().keeps(offset)
-                                || !second.keeps(offset)
-                            {
-                                continue;
-                            }
-                            let inner = if 2.0 * d2 >= radius * radius {
-                                0.0
-                            } else {
-                                f32::from_bits(side[3].load(Relaxed))
-                            };
-                            (f32::from_bits(side[2].load(Relaxed)), inner)
-                        };
-                        let weight = [2, 3, 4, 5].map(|k| f32::from_bits(rec[k].load(Relaxed)));
-                        let glossy = if word & GLOSSY != 0 {
-                            self.glossy.get(start + k).map(|side| GlossyRecord {
-                                wo: oct_decode(side.0[0].load(Relaxed)),
-                                material: side.0[1].load(Relaxed),
-                                uv: uv_decode(side.0[2].load(Relaxed)),
-                            })
-                        } else {
-                            None
-                        };
-                        visit(Visit {
-                            pixel_and_flags: word & !(GLOSSY | CLIPPED_TWICE),
-                            weight,
-                            normal: n,
-                            shading_normal,
-                            glossy,
-                            inner,
-                            area,
-                        });
-                        found += 1;
+                    if n_buckets < buckets.len() && !buckets[..n_buckets].contains(&b) {
+                        buckets[n_buckets] = b;
+                        n_buckets += 1;
                     }
                 }
+            }
+        }
+        // Every bucket's bounds and first record before any scan: independent loads the core
+        // overlaps, where loading each behind the previous bucket's scan waits for one cache
+        // miss at a time.
+        let mut ranges = [(0usize, 0usize); 27];
+        for (range, &b) in ranges.iter_mut().zip(&buckets[..n_buckets]) {
+            *range = self.bucket_range(b);
+            if let Some(first) = self.positions.get(range.0) {
+                std::hint::black_box(first.0[0].load(Relaxed));
+            }
+        }
+        let mut found = 0;
+        for &(start, end) in &ranges[..n_buckets] {
+            for (k, scan) in self.positions[start..end].iter().enumerate() {
+                let pos = &scan.0;
+                let p = Vec3::new(
+                    f32::from_bits(pos[0].load(Relaxed)),
+                    f32::from_bits(pos[1].load(Relaxed)),
+                    f32::from_bits(pos[2].load(Relaxed)),
+                );
+                let d2 = (p - y).length_squared();
+                if d2 >= r2 {
+                    continue;
+                }
+                let n = oct_decode(pos[3].load(Relaxed));
+                if n.dot(normal) < NORMAL_COMPATIBILITY || wi.dot(n) <= 0.0 {
+                    continue;
+                }
+                let rec = &self.payload[start + k].0;
+                let shading_normal = oct_decode(rec[0].load(Relaxed));
+                if wi.dot(shading_normal) <= 0.0 {
+                    continue;
+                }
+                let word = rec[1].load(Relaxed);
+                let offset = y - p;
+                // Decoded only where it cuts: most imphotons are far from edges.
+                let first_distance = f32::from_bits(rec[7].load(Relaxed));
+                let first = || ClipLine {
+                    outward: oct_decode(rec[6].load(Relaxed)),
+                    distance: first_distance,
+                };
+                let (area, inner) = if word & CLIPPED_TWICE == 0 {
+                    let clipped = first_distance < r;
+                    if clipped && !first().keeps(offset) {
+                        continue;
+                    }
+                    let area = if clipped {
+                        clipped_disc_area(r, first_distance)
+                    } else {
+                        std::f32::consts::PI * r2
+                    };
+                    let inner = if 2.0 * d2 >= r2 {
+                        0.0
+                    } else if clipped {
+                        area / (2.0
+                            * clipped_disc_area(
+                                r * std::f32::consts::FRAC_1_SQRT_2,
+                                first_distance,
+                            ))
+                    } else {
+                        1.0
+                    };
+                    (area, inner)
+                } else {
+                    let side = &self.clips[start + k].0;
+                    let lengths = side[1].load(Relaxed);
+                    let step = r / CLIP_LATTICE;
+                    let radius = (lengths >> 16) as f32 * step;
+                    let second = ClipLine {
+                        outward: oct_decode(side[0].load(Relaxed)),
+                        distance: (lengths & 0xFFFF) as f32 * step,
+                    };
+                    if d2 >= radius * radius || !first().keeps(offset) || !second.keeps(offset) {
+                        continue;
+                    }
+                    let inner = if 2.0 * d2 >= radius * radius {
+                        0.0
+                    } else {
+                        f32::from_bits(side[3].load(Relaxed))
+                    };
+                    (f32::from_bits(side[2].load(Relaxed)), inner)
+                };
+                let weight = [2, 3, 4, 5].map(|k| f32::from_bits(rec[k].load(Relaxed)));
+                let glossy = if word & GLOSSY != 0 {
+                    self.glossy.get(start + k).map(|side| GlossyRecord {
+                        wo: oct_decode(side.0[0].load(Relaxed)),
+                        material: side.0[1].load(Relaxed),
+                        uv: uv_decode(side.0[2].load(Relaxed)),
+                    })
+                } else {
+                    None
+                };
+                visit(Visit {
+                    pixel_and_flags: word & !(GLOSSY | CLIPPED_TWICE),
+                    weight,
+                    normal: n,
+                    shading_normal,
+                    glossy,
+                    inner,
+                    area,
+                });
+                found += 1;
             }
         }
         found
