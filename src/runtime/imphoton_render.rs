@@ -27,8 +27,9 @@
 //! group closes its map when its forward pass ends: it marks the map closing and waits until
 //! no querier holds it, so no contribution is lost or counted twice. What a merge adds goes to
 //! the merging thread's own lane of sums ([`GatherLanes`], issue 17's per-group accumulation,
-//! taken one step further: per thread), which the map's owner sums when it resolves; no two
-//! threads write one cache line of sums, and a merge adds without a locked instruction.
+//! taken one step further: per thread), which the map's owner sums (and zeroes) when it
+//! resolves; during a forward pass no two threads write one cache line of sums, and a merge
+//! adds without a locked instruction.
 //!
 //! Single-level baseline: one group of all threads over the whole image, tiles in order, one
 //! map, barriers across every thread — the scheme the paper compares against, with the same
