@@ -227,8 +227,8 @@ impl MapSlot {
 
 /// The gathered sums of every map's batch pixels (RGB, then the luminance gathered within
 /// r/√2), in lanes: one per render thread where memory allows ([`GATHER_LANES_BUDGET`]), so
-/// that a merge adds with a plain load and store; else one lane that every thread adds to by
-/// compare-and-swap. A lock-prefixed add per channel and merge cost 10–20 % of a Cornell-box
+/// that a merge adds with a plain load and store; else as many lanes as fit, each shared by
+/// the threads `t ≡ l` modulo their count, which add by compare-and-swap. A lock-prefixed add per channel and merge cost 10–20 % of a Cornell-box
 /// phase on one thread (Intel Xeon), and between cores it bounces the pixel's cache line as
 /// well. Lane `l` holds map `m`'s pixel `p` at `m · batch_pixels + p`; the map's owner
 /// sums the lanes when it resolves, after the map closed (every querier released it), and
@@ -240,19 +240,16 @@ struct GatherLanes {
     batch_pixels: usize,
 }
 
-/// Most bytes the per-thread gather lanes may take; beyond it, one shared lane.
+/// Most bytes the gather lanes may take; beyond it, fewer lanes than threads.
 const GATHER_LANES_BUDGET: usize = 256 << 20;
 
 impl GatherLanes {
-    /// Lanes for `threads` threads gathering into `maps` maps of `batch_pixels` pixels, one
-    /// per thread if they take at most `budget` bytes.
+    /// Lanes for `threads` threads gathering into `maps` maps of `batch_pixels` pixels: one
+    /// per thread if they take at most `budget` bytes, else as many as fit (at least one).
     fn new(threads: usize, maps: usize, batch_pixels: usize, budget: usize) -> Self {
         let per_lane = maps * batch_pixels;
-        let lanes = if threads * per_lane * size_of::<[AtomicF32; 4]>() <= budget {
-            threads
-        } else {
-            1
-        };
+        let lane_bytes = (per_lane * size_of::<[AtomicF32; 4]>()).max(1);
+        let lanes = (budget / lane_bytes).clamp(1, threads.max(1));
         Self {
             lanes: (0..lanes)
                 .map(|_| (0..per_lane).map(|_| Default::default()).collect())
@@ -1170,10 +1167,11 @@ mod tests {
 
     #[test]
     fn gather_lanes_sum_what_every_thread_added_and_are_left_empty() {
-        // 3 threads, 2 maps of 5 pixels: 30 lane entries of 16 bytes.
-        for (budget, exclusive) in [(30 * 16, true), (30 * 16 - 1, false)] {
+        // 3 threads, 2 maps of 5 pixels: lanes of 10 entries of 16 bytes.
+        for (budget, lane_count) in [(30 * 16, 3), (30 * 16 - 1, 2), (10 * 16 - 1, 1)] {
             let lanes = GatherLanes::new(3, 2, 5, budget);
-            assert_eq!(lanes.exclusive, exclusive, "budget {budget}");
+            assert_eq!(lanes.lanes.len(), lane_count, "budget {budget}");
+            assert_eq!(lanes.exclusive, lane_count == 3, "budget {budget}");
             for thread in 0..3 {
                 let lane = lanes.lane(thread);
                 lanes.add(lane, 1, 4, [1.0, 2.0, 0.0, thread as f32]);
