@@ -228,7 +228,8 @@ impl MapSlot {
 /// The gathered sums of every map's batch pixels (RGB, then the luminance gathered within
 /// r/√2), in lanes: one per render thread where memory allows ([`GATHER_LANES_BUDGET`]), so
 /// that a merge adds with a plain load and store; else as many lanes as fit, each shared by
-/// the threads `t ≡ l` modulo their count, which add by compare-and-swap. A lock-prefixed add per channel and merge cost 10–20 % of a Cornell-box
+/// by a run of consecutive threads (a group's, where there are at least as many lanes as
+/// groups, so no two groups write one lane), which add by compare-and-swap. A lock-prefixed add per channel and merge cost 10–20 % of a Cornell-box
 /// phase on one thread (Intel Xeon), and between cores it bounces the pixel's cache line as
 /// well. Lane `l` holds map `m`'s pixel `p` at `m · batch_pixels + p`; the map's owner
 /// sums the lanes when it resolves, after the map closed (every querier released it), and
@@ -237,6 +238,7 @@ struct GatherLanes {
     lanes: Vec<Vec<[AtomicF32; 4]>>,
     /// Whether each thread has its own lane.
     exclusive: bool,
+    threads: usize,
     batch_pixels: usize,
 }
 
@@ -255,13 +257,15 @@ impl GatherLanes {
                 .map(|_| (0..per_lane).map(|_| Default::default()).collect())
                 .collect(),
             exclusive: lanes == threads,
+            threads: threads.max(1),
             batch_pixels,
         }
     }
 
     /// Thread `thread`'s lane.
     fn lane(&self, thread: usize) -> &[[AtomicF32; 4]] {
-        &self.lanes[thread % self.lanes.len()]
+        let l = (thread % self.threads) * self.lanes.len() / self.threads;
+        &self.lanes[l]
     }
 
     /// Adds `sums` to `lane` at map `map`'s pixel `pixel`.
@@ -1185,6 +1189,16 @@ mod tests {
             lanes.add(lanes.lane(0), 1, 5, [1.0; 4]);
             assert_eq!(lanes.take(1, 5), [0.0; 4]);
         }
+    }
+
+    #[test]
+    fn shared_gather_lanes_keep_each_groups_threads_together() {
+        // 2 groups × 2 threads, 2 maps of 5 pixels, room for two lanes of 10 entries.
+        let lanes = GatherLanes::new(4, 2, 5, 2 * 10 * 16);
+        assert_eq!((lanes.lanes.len(), lanes.exclusive), (2, false));
+        let same = |a: usize, b: usize| std::ptr::eq(lanes.lane(a), lanes.lane(b));
+        assert!(same(0, 1) && same(2, 3), "a group's threads share its lane");
+        assert!(!same(1, 2), "the two groups write different lanes");
     }
 
     #[test]
