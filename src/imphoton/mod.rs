@@ -420,18 +420,9 @@ impl ImphotonMap {
                 }
             }
         }
-        // Every bucket's bounds and first record before any scan: independent loads the core
-        // overlaps, where loading each behind the previous bucket's scan waits for one cache
-        // miss at a time.
-        let mut ranges = [(0usize, 0usize); 27];
-        for (range, &b) in ranges.iter_mut().zip(&buckets[..n_buckets]) {
-            *range = self.bucket_range(b);
-            if let Some(first) = self.positions.get(range.0) {
-                std::hint::black_box(first.0[0].load(Relaxed));
-            }
-        }
         let mut found = 0;
-        for &(start, end) in &ranges[..n_buckets] {
+        for &b in &buckets[..n_buckets] {
+            let (start, end) = self.bucket_range(b);
             for (k, scan) in self.positions[start..end].iter().enumerate() {
                 let pos = &scan.0;
                 let p = Vec3::new(

@@ -236,8 +236,6 @@ impl MapSlot {
 /// zeroes them before the map is published again.
 struct GatherLanes {
     lanes: Vec<Vec<[AtomicF32; 4]>>,
-    /// Whether each thread has its own lane.
-    exclusive: bool,
     threads: usize,
     batch_pixels: usize,
 }
@@ -256,10 +254,15 @@ impl GatherLanes {
             lanes: (0..lanes)
                 .map(|_| (0..per_lane).map(|_| Default::default()).collect())
                 .collect(),
-            exclusive: lanes == threads,
             threads: threads.max(1),
             batch_pixels,
         }
+    }
+
+    /// Whether each thread has its own lane.
+    #[inline]
+    fn exclusive(&self) -> bool {
+        self.lanes.len() == self.threads
     }
 
     /// Thread `thread`'s lane.
@@ -274,17 +277,15 @@ impl GatherLanes {
         let Some(acc) = lane.get(map * self.batch_pixels + pixel as usize) else {
             return;
         };
-        if self.exclusive {
-            for (a, v) in acc.iter().zip(sums) {
-                if v != 0.0 {
-                    a.store(a.load() + v);
-                }
+        let exclusive = self.exclusive();
+        for (a, v) in acc.iter().zip(sums) {
+            if v == 0.0 {
+                continue;
             }
-        } else {
-            for (a, v) in acc.iter().zip(sums) {
-                if v != 0.0 {
-                    a.add(v);
-                }
+            if exclusive {
+                a.store(a.load() + v);
+            } else {
+                a.add(v);
             }
         }
     }
@@ -1175,7 +1176,7 @@ mod tests {
         for (budget, lane_count) in [(30 * 16, 3), (30 * 16 - 1, 2), (10 * 16 - 1, 1)] {
             let lanes = GatherLanes::new(3, 2, 5, budget);
             assert_eq!(lanes.lanes.len(), lane_count, "budget {budget}");
-            assert_eq!(lanes.exclusive, lane_count == 3, "budget {budget}");
+            assert_eq!(lanes.exclusive(), lane_count == 3, "budget {budget}");
             for thread in 0..3 {
                 let lane = lanes.lane(thread);
                 lanes.add(lane, 1, 4, [1.0, 2.0, 0.0, thread as f32]);
@@ -1195,7 +1196,7 @@ mod tests {
     fn shared_gather_lanes_keep_each_groups_threads_together() {
         // 2 groups × 2 threads, 2 maps of 5 pixels, room for two lanes of 10 entries.
         let lanes = GatherLanes::new(4, 2, 5, 2 * 10 * 16);
-        assert_eq!((lanes.lanes.len(), lanes.exclusive), (2, false));
+        assert_eq!((lanes.lanes.len(), lanes.exclusive()), (2, false));
         let same = |a: usize, b: usize| std::ptr::eq(lanes.lane(a), lanes.lane(b));
         assert!(same(0, 1) && same(2, 3), "a group's threads share its lane");
         assert!(!same(1, 2), "the two groups write different lanes");
