@@ -42,14 +42,14 @@ use super::batches::{Batch, TileGathering, plan_batches};
 use crate::film::Film;
 use crate::imphoton::{Imphoton, ImphotonMap, SECONDARY_TERMINATED};
 use crate::integrator::{
-    DeltaTally, Estimator, Moments, PhaseParams, RadiusSchedule, Transport, backward_pixel,
-    forward_path, gather_contribution, gather_normalisation, gathered_estimate,
+    DeltaTally, Estimator, GatherPoint, Moments, PhaseParams, RadiusSchedule, Transport,
+    backward_pixel, forward_path, gather_contribution, gather_normalisation, gathered_estimate,
     radius_bias_per_delta,
 };
 use crate::lights::EmissionSelection;
 use crate::sampling::SamplerKind;
 use crate::spectral::luminance_of_rgb;
-use crate::util::{AtomicF32, Counters, Rng};
+use crate::util::{AtomicF32, Counters, Rng, morton_cell_key};
 use crate::world::World;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU32, AtomicU64, Ordering};
@@ -458,8 +458,21 @@ impl Shared<'_> {
 
 /// Backward-pass work unit: 8 rows of a tile.
 const STRIP_ROWS: u32 = 8;
-/// Light paths per forward-pass chunk (a chunk holds its maps for its whole duration).
-const PATH_CHUNK: u64 = 256;
+/// Light paths per forward-pass chunk, at least and at most: a chunk's light vertices are
+/// gathered together, sorted in space, and it holds its maps while it gathers.
+const PATH_CHUNK_MIN: u64 = 256;
+const PATH_CHUNK_MAX: u64 = 1 << 16;
+/// Chunks per thread of a batch at least, so that the threads of a group finish its
+/// forward pass close together.
+const CHUNKS_PER_THREAD: u64 = 2;
+
+/// Light paths per forward-pass chunk for a batch of `light_paths` shared by `threads`.
+/// Larger chunks sort more light vertices together (better cache reuse in the gathers);
+/// smaller ones balance the threads' ends of the pass.
+fn forward_chunk(light_paths: u64, threads: usize) -> u64 {
+    (light_paths / (threads.max(1) as u64 * CHUNKS_PER_THREAD))
+        .clamp(PATH_CHUNK_MIN, PATH_CHUNK_MAX)
+}
 
 /// Pixels of a full tile.
 const TILE_PIXELS: usize = (crate::film::TILE * crate::film::TILE) as usize;
@@ -649,6 +662,9 @@ fn worker_thread(shared: &Shared, g: usize, t: usize, tpg: usize, process_leader
         imphotons: Vec::with_capacity(group.slot.map.capacity() / tpg + 1024),
         counters: Counters::default(),
         emission: EmissionTally::new(shared.world.lights.group_count()),
+        gather_points: Vec::new(),
+        gather_order: Vec::new(),
+        gather_sorted: Vec::new(),
     };
     let mut mask: (Vec<u32>, Vec<Batch>) = (Vec::new(), Vec::new());
     let mut emission = shared.world.lights.selection_by_power();
@@ -814,6 +830,11 @@ struct ThreadLocal {
     imphotons: Vec<Imphoton>,
     counters: Counters,
     emission: EmissionTally,
+    /// A forward-pass chunk's light vertices with their paths' emission groups, and their
+    /// gathering order (Morton key, index); reused from chunk to chunk.
+    gather_points: Vec<(GatherPoint, u32)>,
+    gather_order: Vec<(u64, u32)>,
+    gather_sorted: Vec<(GatherPoint, u32)>,
 }
 
 /// What light paths of each emission group carried through their merges (luminance of the
@@ -1024,10 +1045,19 @@ impl PhaseRun<'_> {
         let world = shared.world;
         let params = &self.params;
         let ThreadLocal {
-            counters, emission, ..
+            counters,
+            emission,
+            gather_points,
+            gather_order,
+            gather_sorted,
+            ..
         } = local;
         // Tallies are kept normalised per unit disc area, so phases of any radius compare.
         let tally_scale = 1.0 / (std::f32::consts::PI * params.radius * params.radius);
+        // Gathers run in Morton order of cells a query wide, so that consecutive queries scan
+        // the same buckets and add to the same pixels' lanes while they are in cache.
+        let inv_cell = 0.5 / params.radius;
+        let chunk = forward_chunk(self.light_paths, self.tpg);
         let pass_start = Instant::now();
         let mut held: Vec<(usize, &MapSlot)> = Vec::with_capacity(shared.groups.len());
         let lanes = &shared.gather_lanes;
@@ -1039,11 +1069,34 @@ impl PhaseRun<'_> {
                 break;
             }
             let c = group.forward_cursor.fetch_add(1, Ordering::Relaxed);
-            let first = c * PATH_CHUNK;
+            let first = c * chunk;
             if first >= self.light_paths {
                 break;
             }
-            let count = PATH_CHUNK.min(self.light_paths - first);
+            let count = chunk.min(self.light_paths - first);
+            gather_points.clear();
+            for index in first..first + count {
+                let path_start = gather_points.len();
+                let emitter_group =
+                    forward_path(world, params, stream, index, counters, |point, _| {
+                        gather_points.push((*point, 0));
+                    });
+                for (_, g) in &mut gather_points[path_start..] {
+                    *g = emitter_group;
+                }
+            }
+            gather_order.clear();
+            gather_order.extend(
+                gather_points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (p, _))| (morton_cell_key(p.position, inv_cell), i as u32)),
+            );
+            gather_order.sort_unstable();
+            // Copied into that order first: the copy's loads overlap one another, where a
+            // gather waiting on its point's load would stall.
+            gather_sorted.clear();
+            gather_sorted.extend(gather_order.iter().map(|&(_, i)| gather_points[i as usize]));
             held.clear();
             for (m, other) in shared.groups.iter().enumerate() {
                 if other.slot.try_acquire(self.phase) {
@@ -1051,33 +1104,30 @@ impl PhaseRun<'_> {
                     held.push((m, &other.slot));
                 }
             }
-            for index in first..first + count {
+            for (point, emitter_group) in gather_sorted.iter() {
                 let mut carried = 0.0f32;
-                let emitter_group =
-                    forward_path(world, params, stream, index, counters, |point, counters| {
-                        let mut any = false;
-                        for &(m, slot) in &held {
-                            let n = slot
-                                .map
-                                .gather(point.position, point.normal, point.wi, |v| {
-                                    let rgb = gather_contribution(world, params, point, &v);
-                                    let y = luminance_of_rgb(rgb);
-                                    lanes.add(
-                                        lane,
-                                        m,
-                                        v.pixel_and_flags & !SECONDARY_TERMINATED,
-                                        [rgb[0], rgb[1], rgb[2], v.inner * y],
-                                    );
-                                    carried += y;
-                                });
-                            counters.gather_hits += n as u64;
-                            any |= n > 0;
-                        }
-                        if any {
-                            counters.gathers += 1;
-                        }
-                    });
-                if let Some(c) = emission.carried.get_mut(emitter_group as usize)
+                let mut any = false;
+                for &(m, slot) in &held {
+                    let n = slot
+                        .map
+                        .gather(point.position, point.normal, point.wi, |v| {
+                            let rgb = gather_contribution(world, params, point, &v);
+                            let y = luminance_of_rgb(rgb);
+                            lanes.add(
+                                lane,
+                                m,
+                                v.pixel_and_flags & !SECONDARY_TERMINATED,
+                                [rgb[0], rgb[1], rgb[2], v.inner * y],
+                            );
+                            carried += y;
+                        });
+                    counters.gather_hits += n as u64;
+                    any |= n > 0;
+                }
+                if any {
+                    counters.gathers += 1;
+                }
+                if let Some(c) = emission.carried.get_mut(*emitter_group as usize)
                     && carried.is_finite()
                 {
                     *c += f64::from(carried * tally_scale);
@@ -1200,6 +1250,26 @@ mod tests {
         let same = |a: usize, b: usize| std::ptr::eq(lanes.lane(a), lanes.lane(b));
         assert!(same(0, 1) && same(2, 3), "a group's threads share its lane");
         assert!(!same(1, 2), "the two groups write different lanes");
+    }
+
+    #[test]
+    fn forward_chunks_give_every_thread_several_within_the_size_bounds() {
+        for (paths, threads) in [
+            (131_072u64, 1usize),
+            (131_072, 4),
+            (4_000_000, 16),
+            (300, 8),
+        ] {
+            let chunk = forward_chunk(paths, threads);
+            assert!((PATH_CHUNK_MIN..=PATH_CHUNK_MAX).contains(&chunk));
+            let chunks = paths.div_ceil(chunk);
+            if chunk > PATH_CHUNK_MIN && chunk < PATH_CHUNK_MAX {
+                assert!(
+                    chunks >= threads as u64 * CHUNKS_PER_THREAD,
+                    "{paths} {threads}"
+                );
+            }
+        }
     }
 
     #[test]
