@@ -462,16 +462,22 @@ const STRIP_ROWS: u32 = 8;
 /// gathered together, sorted in space, and it holds its maps while it gathers.
 const PATH_CHUNK_MIN: u64 = 256;
 const PATH_CHUNK_MAX: u64 = 1 << 16;
-/// Chunks per thread of a batch at least, so that the threads of a group finish its
-/// forward pass close together.
+/// Chunks per thread of a batch at least where a group has several threads, so that they
+/// finish its forward pass close together; a group of one thread takes its batch in as few
+/// chunks as the size bound allows, since every chunk gathers into the maps that are open
+/// when its paths are traced, and after all of them more of the other groups' maps are.
 const CHUNKS_PER_THREAD: u64 = 2;
 
 /// Light paths per forward-pass chunk for a batch of `light_paths` shared by `threads`.
 /// Larger chunks sort more light vertices together (better cache reuse in the gathers);
 /// smaller ones balance the threads' ends of the pass.
 fn forward_chunk(light_paths: u64, threads: usize) -> u64 {
-    (light_paths / (threads.max(1) as u64 * CHUNKS_PER_THREAD))
-        .clamp(PATH_CHUNK_MIN, PATH_CHUNK_MAX)
+    let chunks = if threads <= 1 {
+        1
+    } else {
+        threads as u64 * CHUNKS_PER_THREAD
+    };
+    (light_paths / chunks).clamp(PATH_CHUNK_MIN, PATH_CHUNK_MAX)
 }
 
 /// Pixels of a full tile.
