@@ -1262,6 +1262,7 @@ mod tests {
     fn forward_chunks_give_every_thread_several_within_the_size_bounds() {
         for (paths, threads) in [
             (131_072u64, 1usize),
+            (40_000, 1),
             (131_072, 4),
             (4_000_000, 16),
             (300, 8),
@@ -1269,7 +1270,10 @@ mod tests {
             let chunk = forward_chunk(paths, threads);
             assert!((PATH_CHUNK_MIN..=PATH_CHUNK_MAX).contains(&chunk));
             let chunks = paths.div_ceil(chunk);
-            if chunk > PATH_CHUNK_MIN && chunk < PATH_CHUNK_MAX {
+            if threads == 1 {
+                // One thread takes its batch whole, up to the size bound.
+                assert_eq!(chunks, paths.div_ceil(PATH_CHUNK_MAX), "{paths}");
+            } else if chunk > PATH_CHUNK_MIN && chunk < PATH_CHUNK_MAX {
                 assert!(
                     chunks >= threads as u64 * CHUNKS_PER_THREAD,
                     "{paths} {threads}"
