@@ -16,14 +16,15 @@
 //! round the order every node shares, so the nodes' first phases cover the image together
 //! rather than the same tiles first.
 //!
-//! A stop request or an abort is honoured within a work unit (8 rows of a tile, or 256 light
-//! paths): the batch in progress is dropped — none of it reaches the film — and batches the
+//! A stop request or an abort is honoured within a work unit (8 rows of a tile, or a
+//! forward-pass chunk of at most [`PATH_CHUNK_MAX`] light paths): the batch in progress is dropped — none of it reaches the film — and batches the
 //! phase completed before it keep their estimates (one more for their pixels).
 //!
 //! Level 2: G groups run on their own between *meetings*; every R phases all threads meet,
 //! the tiles are shuffled and dealt anew, and the stop decision is taken. A light path of any
-//! group gathers into every map of the same phase that is published when its chunk of paths
-//! starts; each map counts the light paths that queried it and normalises by that count. A
+//! group gathers into every map of the same phase that is published once its chunk of paths
+//! has been traced (a chunk traces first, then gathers its light vertices sorted in space);
+//! each map counts the light paths that queried it and normalises by that count. A
 //! group closes its map when its forward pass ends: it marks the map closing and waits until
 //! no querier holds it, so no contribution is lost or counted twice. What a merge adds goes to
 //! the merging thread's own lane of sums ([`GatherLanes`], issue 17's per-group accumulation,
@@ -228,12 +229,12 @@ impl MapSlot {
 /// The gathered sums of every map's batch pixels (RGB, then the luminance gathered within
 /// r/√2), in lanes: one per render thread where memory allows ([`GATHER_LANES_BUDGET`]), so
 /// that a merge adds with a plain load and store; else as many lanes as fit, each shared by
-/// by a run of consecutive threads (a group's, where there are at least as many lanes as
-/// groups, so no two groups write one lane), which add by compare-and-swap. A lock-prefixed add per channel and merge cost 10–20 % of a Cornell-box
-/// phase on one thread (Intel Xeon), and between cores it bounces the pixel's cache line as
-/// well. Lane `l` holds map `m`'s pixel `p` at `m · batch_pixels + p`; the map's owner
-/// sums the lanes when it resolves, after the map closed (every querier released it), and
-/// zeroes them before the map is published again.
+/// a run of consecutive threads (a group's, where there are at least as many lanes as groups,
+/// so no two groups write one lane), which add by compare-and-swap. A lock-prefixed add per
+/// channel and merge cost 10–20 % of a Cornell-box phase on one thread (Intel Xeon), and
+/// between cores it bounces the pixel's cache line as well. Lane `l` holds map `m`'s pixel
+/// `p` at `m · batch_pixels + p`; the map's owner sums the lanes when it resolves, after the
+/// map closed (every querier released it), and zeroes them before the map is published again.
 struct GatherLanes {
     lanes: Vec<Vec<[AtomicF32; 4]>>,
     threads: usize,
@@ -1044,8 +1045,9 @@ impl PhaseRun<'_> {
         counters.ns_barrier += group.barrier.wait();
     }
 
-    /// Forward pass: chunks of light paths, each gathering into every published map. What
-    /// each path's merges carried is tallied per emission group for the next selection.
+    /// Forward pass: chunks of light paths, each traced first and then gathered, its light
+    /// vertices in Morton order, into every map published by then. What each vertex's merges
+    /// carried is tallied per its path's emission group for the next selection.
     fn forward_pass(&self, local: &mut ThreadLocal) {
         let (shared, group) = (self.shared, self.group);
         let world = shared.world;

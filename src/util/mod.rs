@@ -1,4 +1,5 @@
-//! Low-level helpers every room may use: math re-exports, float error bounds, frames, rng, Morton keys, counters.
+//! Low-level helpers every room may use: math re-exports, float error bounds, frames, rng,
+//! Morton keys, counters.
 
 mod atomic;
 mod cpulist;
